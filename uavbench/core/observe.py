@@ -1,0 +1,148 @@
+"""Observation builders over a `BatchedSim`: the paper's state vector and an image-like grid.
+
+Both write float32 arrays of shape (B, K, ...) : one observation per UAV of every copy.
+
+Paper mode (MODEL.md, Sec. III-A-1), per UAV k, length N + 2J + 1 + 2(K-1):
+    [ AoI_i / T              for the N sensors            (>= 0)
+      (c_j - p_k) / L        x then y, for the J cells     (in [-1, 1])
+      max(T - t, 0) / T      remaining time                (in [0, 1])
+      (p_k' - p_k) / L       x then y, for the other UAVs  (in [-1, 1], only when K > 1) ]
+where p_k is the centre of the cell UAV k occupies at its next decision (for a busy UAV, the
+cell it is flying to).
+
+Grid mode, per UAV k, shape (6, C, C) indexed [channel, row (y), col (x)], row 0 at the bottom:
+    0: mean AoI / T of the cell's sensors (0 for an empty cell)
+    1: max AoI / T of the cell's sensors (0 for an empty cell)
+    2: number of sensors in the cell
+    3: 1 at the cell of this UAV
+    4: number of other UAVs at each cell
+    5: remaining time / T, everywhere
+Its size does not depend on N, so one network can serve every sensor density.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .dynamics import BatchedSim
+from .grid import cell_centres
+
+__all__ = ["OBS_MODES", "GRID_CHANNELS", "paper_obs_size", "aoi_obs_high", "PaperObserver", "GridObserver", "make_observer"]
+
+OBS_MODES: tuple[str, ...] = ("paper", "grid")
+GRID_CHANNELS: tuple[str, ...] = ("mean_aoi", "max_aoi", "sensor_count", "self", "others", "remaining_time")
+
+
+def paper_obs_size(n_sensors: int, n_cells: int, n_uavs: int) -> int:
+    """Length of the paper observation vector."""
+    return n_sensors + 2 * n_cells + 1 + 2 * (n_uavs - 1)
+
+
+def aoi_obs_high(sim: BatchedSim) -> float:
+    """Upper bound of AoI / T: no AoI exceeds the clock, which stops at most one move past T."""
+    p = sim.params
+    from .channel import upload_time_s
+
+    corner = upload_time_s(np.hypot(p.cell_side_m / 2, p.cell_side_m / 2), p)
+    longest_move = p.move_time_s + sim.n_sensors * float(corner) * 1.01
+    return float(np.float32(1.0 + longest_move / p.horizon_s) * np.float32(1.0001))
+
+
+class PaperObserver:
+    """Writes the paper observation of every UAV of every copy into a reused buffer."""
+
+    def __init__(self, sim: BatchedSim) -> None:
+        self.sim = sim
+        p = sim.params
+        b, k, n, j = sim.n_envs, sim.n_uavs, sim.n_sensors, sim.n_cells
+        self.size = paper_obs_size(n, j, k)
+        self.shape = (self.size,)
+        self.high_aoi = aoi_obs_high(sim)
+        centres = cell_centres(p)
+        # offsets[c] = (centres - centre of c) / L, flattened x,y per cell: (J, 2J)
+        self._offsets = ((centres[None, :, :] - centres[:, None, :]) / p.area_side_m).reshape(j, 2 * j).astype(np.float32)
+        self._centres = (centres / p.area_side_m).astype(np.float32)
+        self._buf = np.zeros((b, k, self.size), dtype=np.float32)
+        self._inv_t = 1.0 / p.horizon_s
+
+    def low_high(self) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        sim = self.sim
+        n, j = sim.n_sensors, sim.n_cells
+        low = np.full(self.size, -1.0, dtype=np.float32)
+        high = np.ones(self.size, dtype=np.float32)
+        low[:n] = 0.0
+        high[:n] = self.high_aoi
+        low[n + 2 * j] = 0.0
+        return low, high
+
+    def __call__(self) -> NDArray[np.float32]:
+        sim = self.sim
+        n, j, k = sim.n_sensors, sim.n_cells, sim.n_uavs
+        buf = self._buf
+        aoi = (sim.t[:, None] - sim.gen_time[:, :n]) * self._inv_t
+        buf[:, :, :n] = aoi[:, None, :]
+        np.take(self._offsets, sim.uav_cell, axis=0, out=buf[:, :, n : n + 2 * j])
+        buf[:, :, n + 2 * j] = (np.maximum(sim.params.horizon_s - sim.t, 0.0) * self._inv_t)[:, None]
+        if k > 1:
+            pos = self._centres[sim.uav_cell]                                        # (B, K, 2)
+            rel = pos[:, None, :, :] - pos[:, :, None, :]                            # (B, K, K', 2)
+            others = ~np.eye(k, dtype=bool)
+            buf[:, :, n + 2 * j + 1 :] = rel[:, others].reshape(sim.n_envs, k, 2 * (k - 1)) if k > 1 else 0
+        return buf
+
+
+class GridObserver:
+    """Writes the (6, C, C) grid observation of every UAV of every copy into a reused buffer."""
+
+    def __init__(self, sim: BatchedSim) -> None:
+        self.sim = sim
+        c = sim.cells_per_side
+        b, k = sim.n_envs, sim.n_uavs
+        self.shape = (len(GRID_CHANNELS), c, c)
+        self.high_aoi = aoi_obs_high(sim)
+        self._buf = np.zeros((b, k) + self.shape, dtype=np.float32)
+        self._count = sim.cell_count[:, :-1].astype(np.float32)                     # (B, J)
+        self._occupied = self._count > 0
+        self._rows_k = np.repeat(np.arange(b)[:, None], k, axis=1)
+
+    def low_high(self) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        low = np.zeros(self.shape, dtype=np.float32)
+        high = np.ones(self.shape, dtype=np.float32)
+        high[0:2] = self.high_aoi
+        high[2] = float(self.sim.n_sensors)
+        high[4] = float(max(self.sim.n_uavs - 1, 0)) or 1.0
+        return low, high
+
+    def __call__(self) -> NDArray[np.float32]:
+        sim = self.sim
+        b, k, j, c = sim.n_envs, sim.n_uavs, sim.n_cells, sim.cells_per_side
+        inv_t = 1.0 / sim.params.horizon_s
+        sensors = sim._cell_sensors[:, :j, :]                                         # (B, J, cmax)
+        g = np.take_along_axis(sim.gen_time, sensors.reshape(b, -1), axis=1).reshape(sensors.shape)
+        filled = np.isfinite(g)
+        age = np.where(filled, sim.t[:, None, None] - g, 0.0) * inv_t
+        mean_age = age.sum(axis=2) / np.maximum(self._count, 1.0)
+        max_age = age.max(axis=2)
+        buf = self._buf
+        buf[:, :, 0] = mean_age.reshape(b, 1, c, c)
+        buf[:, :, 1] = max_age.reshape(b, 1, c, c)
+        buf[:, :, 2] = self._count.reshape(b, 1, c, c)
+        buf[:, :, 3:5] = 0.0
+        flat_self = buf[:, :, 3].reshape(b, k, j)
+        flat_self[self._rows_k, np.arange(k)[None, :].repeat(b, 0), sim.uav_cell] = 1.0
+        if k > 1:
+            occupancy = np.zeros((b, j), dtype=np.float32)
+            np.add.at(occupancy, (self._rows_k, sim.uav_cell), 1.0)
+            buf[:, :, 4] = (occupancy[:, None, :] - flat_self).reshape(b, k, c, c)
+        buf[:, :, 5] = (np.maximum(sim.params.horizon_s - sim.t, 0.0) * inv_t)[:, None, None, None]
+        return buf
+
+
+def make_observer(sim: BatchedSim, mode: str) -> PaperObserver | GridObserver:
+    """The observation builder of `mode` ("paper" or "grid") over `sim`."""
+    if mode == "paper":
+        return PaperObserver(sim)
+    if mode == "grid":
+        return GridObserver(sim)
+    raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {mode!r}")

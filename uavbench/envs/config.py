@@ -1,0 +1,91 @@
+"""Resolve the keyword arguments every env face accepts into one validated scenario."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..core.grid import validate_positions
+from ..core.layout import random_positions
+from ..core.observe import OBS_MODES
+from ..core.params import SystemParams
+
+__all__ = ["Scenario", "resolve_scenario", "RENDER_MODES"]
+
+RENDER_MODES: tuple[str, ...] = ("rgb_array", "human")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A sensor map, the system parameters, the fleet size and how the env shows itself."""
+
+    positions: NDArray[np.float64]
+    params: SystemParams
+    n_uavs: int
+    obs_mode: str
+    render_mode: str | None
+    task_id: str | None = None
+
+
+def resolve_scenario(
+    *,
+    n_uavs: int | None = None,
+    sensor_positions: ArrayLike | None = None,
+    n_sensors: int | None = None,
+    seed: int | None = None,
+    params: SystemParams | None = None,
+    obs_mode: str = "paper",
+    render_mode: str | None = None,
+    task: str | None = None,
+    split: str = "test",
+    index: int = 0,
+    phase: str = "after",
+    **param_overrides: Any,
+) -> Scenario:
+    """Build the scenario from either a registered task, explicit positions, or a seeded random map.
+
+    Random placement (the paper's: N sensors uniform over the area) is used when neither `task`
+    nor `sensor_positions` is given; it draws from `seed` (default 0) once, so the map is fixed
+    for the life of the env. Keyword overrides of `SystemParams` fields are applied last.
+    """
+    if obs_mode not in OBS_MODES:
+        raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {obs_mode!r}")
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise ValueError(f"render_mode must be None or one of {RENDER_MODES}, got {render_mode!r}")
+    if params is not None and not isinstance(params, SystemParams):
+        raise TypeError(f"params must be a uavbench.SystemParams, got {type(params).__name__}")
+    task_id = None
+    if task is not None:
+        if sensor_positions is not None or n_sensors is not None:
+            raise TypeError("give either task=... or sensor_positions/n_sensors, not both")
+        from ..tasks import make_task
+
+        spec = make_task(task, split=split, index=index)
+        task_id = spec.task_id
+        positions = spec.layout(phase)
+        base = spec.params if params is None else params
+        if n_uavs is None:
+            n_uavs = spec.n_uavs
+    else:
+        base = SystemParams() if params is None else params
+        positions = None
+    resolved = base.with_overrides(param_overrides) if param_overrides else base
+    if task is None:
+        if sensor_positions is not None:
+            if n_sensors is not None and n_sensors != len(sensor_positions):
+                raise ValueError(f"n_sensors={n_sensors} disagrees with len(sensor_positions)={len(sensor_positions)}")
+            positions = validate_positions(sensor_positions, resolved)
+        else:
+            if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
+                raise TypeError(f"seed must be an int or None, got {type(seed).__name__} {seed!r}")
+            rng = np.random.default_rng(0 if seed is None else int(seed))
+            positions = random_positions(120 if n_sensors is None else n_sensors, resolved, rng)
+    else:
+        positions = validate_positions(positions, resolved)
+    n_uavs = 1 if n_uavs is None else n_uavs
+    if isinstance(n_uavs, bool) or not isinstance(n_uavs, (int, np.integer)) or n_uavs < 1:
+        raise ValueError(f"n_uavs must be an int >= 1, got {n_uavs!r}")
+    return Scenario(np.array(positions, dtype=np.float64), resolved, int(n_uavs), obs_mode, render_mode, task_id)

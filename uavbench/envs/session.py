@@ -1,0 +1,149 @@
+"""One copy of the simulator as the scalar envs see it: action checks, infos, episode statistics.
+
+The PettingZoo and Gymnasium faces both drive a `SimSession`, which drives a `BatchedSim`
+with B = 1; there is no second implementation of the dynamics.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..core.dynamics import BatchedSim
+from ..core.observe import make_observer
+from .config import Scenario
+from .render import FrameRenderer, TrajectoryRecorder, save_trajectory_png
+
+__all__ = ["SimSession", "episode_stats", "check_action"]
+
+_READY_MASK = np.ones(4, dtype=np.int8)
+_BUSY_MASK = np.zeros(4, dtype=np.int8)
+
+
+def check_action(action: Any, who: str) -> int:
+    """Return `action` as an int in 0..3, or raise a TypeError/ValueError naming `who`."""
+    if isinstance(action, np.ndarray):
+        if action.shape not in ((), (1,)):
+            raise ValueError(f"action of {who} must be a single integer in 0..3, got an array of shape {action.shape}")
+        action = action.reshape(()).item()
+    if isinstance(action, (bool, np.bool_)):
+        raise TypeError(f"action of {who} must be an integer in 0..3, got bool {action!r}")
+    if isinstance(action, (float, np.floating)):
+        if math.isnan(action):
+            raise ValueError(f"action of {who} is NaN; expected an integer in 0..3")
+        if not float(action).is_integer():
+            raise TypeError(f"action of {who} must be an integer in 0..3, got {action!r}")
+        action = int(action)
+    if not isinstance(action, (int, np.integer)):
+        raise TypeError(f"action of {who} must be an integer in 0..3, got {type(action).__name__} {action!r}")
+    if not 0 <= int(action) <= 3:
+        raise ValueError(f"action of {who} must be in 0..3 (up, down, left, right), got {int(action)}")
+    return int(action)
+
+
+def episode_stats(sim: BatchedSim, b: int = 0) -> dict[str, float | int]:
+    """The statistics of copy `b`'s episode so far: objective J, time-averaged AoI, moves."""
+    return {
+        "J": float(sim.objective[b]),
+        "time_avg_aoi": float(sim.time_avg_aoi[b]),
+        "time_max_aoi": float(sim.time_max_aoi[b]),
+        "moves": int(sim.moves[b].sum()),
+        "out_of_area_moves": int(sim.oob_moves[b].sum()),
+        "decision_epochs": int(sim.steps[b]),
+        "t_end": float(sim.t[b]),
+    }
+
+
+class SimSession:
+    """A single-copy simulator with its observer, trail recorder and renderer."""
+
+    def __init__(self, scenario: Scenario, *, trail_length: int | None = 60) -> None:
+        self.scenario = scenario
+        self.sim = BatchedSim([scenario.positions], scenario.params, n_uavs=scenario.n_uavs)
+        self.observer = make_observer(self.sim, scenario.obs_mode)
+        self.recorder = TrajectoryRecorder(scenario.n_uavs, trail_length)
+        self.full_path: list[list[int]] = [[] for _ in range(scenario.n_uavs)]
+        self._renderer: FrameRenderer | None = None
+        self._actions = np.zeros((1, scenario.n_uavs), dtype=np.int64)
+        self.started = False
+        self.last_dt = 0.0
+        self.last_reward = np.zeros(scenario.n_uavs)
+        self.last_oob = np.zeros(scenario.n_uavs, dtype=bool)
+
+    @property
+    def done(self) -> bool:
+        return bool(self.sim.terminated[0])
+
+    def reset(self) -> NDArray[np.float32]:
+        self.sim.reset()
+        self.started = True
+        self.last_dt = 0.0
+        self.last_reward[:] = 0.0
+        self.last_oob[:] = False
+        self.recorder.clear(self.sim)
+        self.full_path = [[int(c)] for c in self.sim.uav_cell[0]]
+        return self.observer()[0]
+
+    def step(self, actions: NDArray[np.int64]) -> NDArray[np.float32]:
+        """Advance by one decision epoch with already checked actions (K,)."""
+        if not self.started:
+            raise RuntimeError("step() called before reset(): call reset() first")
+        if self.done:
+            raise RuntimeError("step() called after the episode terminated (t >= T): call reset()")
+        self._actions[0] = actions
+        result = self.sim.step(self._actions, validate=False)
+        self.last_dt = float(result.dt[0])
+        self.last_reward = result.reward[0].copy()
+        self.last_oob = result.out_of_bounds[0].copy()
+        self.recorder.record(self.sim)
+        for k, cell in enumerate(self.sim.uav_cell[0]):
+            if self.full_path[k][-1] != cell:
+                self.full_path[k].append(int(cell))
+        return self.observer()[0]
+
+    def info(self, k: int) -> dict[str, Any]:
+        sim = self.sim
+        ready = bool(sim.ready[0, k])
+        info: dict[str, Any] = {
+            "t": float(sim.t[0]),
+            "dt": self.last_dt,
+            "avg_aoi": float(sim.avg_aoi[0]),
+            "max_aoi": float(sim.max_aoi[0]),
+            "out_of_bounds": bool(self.last_oob[k]),
+            "ready": ready,
+            "action_mask": _READY_MASK.copy() if ready else _BUSY_MASK.copy(),
+        }
+        if self.done:
+            info["episode"] = episode_stats(sim)
+        return info
+
+    # ------------------------------------------------------------------ pictures
+    def render(self, render_mode: str | None, title: str | None = None) -> NDArray[np.uint8] | None:
+        if render_mode is None:
+            import warnings
+
+            warnings.warn("render() called with render_mode=None: pass render_mode='rgb_array' or 'human'", stacklevel=3)
+            return None
+        if not self.started:
+            raise RuntimeError("render() called before reset()")
+        if self._renderer is None:
+            self._renderer = FrameRenderer(human=render_mode == "human")
+        if render_mode == "human":
+            self._renderer.show(self.sim, self.recorder.trails, title)
+            return None
+        return self._renderer.rgb(self.sim, self.recorder.trails, title)
+
+    def save_trajectory(self, path: str, title: str | None = None, *, full: bool = True) -> None:
+        """Save a PNG of the current state with the whole path flown (or the recent trail)."""
+        if not self.started:
+            raise RuntimeError("save_trajectory() called before reset()")
+        trails = self.full_path if full else self.recorder.trails
+        save_trajectory_png(path, self.sim, trails, title)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -1,0 +1,148 @@
+"""The batched Gymnasium face: one policy on many single-UAV copies, stepped by one `BatchedSim`."""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+from numpy.typing import ArrayLike
+
+from ..core.dynamics import BatchedSim
+from ..core.grid import validate_positions
+from ..core.observe import make_observer
+from .config import resolve_scenario
+
+__all__ = ["AoIVectorEnv"]
+
+
+class AoIVectorEnv(VectorEnv):
+    """`num_envs` single-UAV copies of the AoI problem, vectorised over the NumPy core.
+
+    Every copy has the observation, reward and episode end of `AoIEnv`. The copies may share
+    one sensor map (the keyword arguments of `AoIEnv`) or each have their own (`layouts`: a
+    sequence of `num_envs` (N, 2) arrays with the same N, e.g. several tasks of one family).
+
+    Autoreset follows Gymnasium's modes (`autoreset_mode`): `"next_step"` (Gymnasium's default:
+    the step after a termination resets that copy, ignoring its action, and returns reward 0) or
+    `"same_step"` (the copy is reset in the step that terminates it; the final observation and
+    info are in `infos["final_obs"]` and `infos["final_info"]`, masked by `infos["_final_obs"]`).
+    Episode statistics of a terminated copy are in `infos["episode"]` (arrays masked by
+    `infos["_episode"]`). The dynamics are deterministic; `seed` only seeds the action space.
+    """
+
+    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        *,
+        layouts: Sequence[ArrayLike] | None = None,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        **kwargs: Any,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
+        if kwargs.get("n_uavs", 1) != 1:
+            raise ValueError("AoIVectorEnv is single-UAV: use uavbench.parallel_env(n_uavs=...) for a fleet")
+        kwargs.pop("n_uavs", None)
+        if kwargs.get("render_mode") is not None:
+            raise ValueError("AoIVectorEnv does not render; render a single uavbench env instead")
+        mode = AutoresetMode(autoreset_mode)
+        if mode == AutoresetMode.DISABLED:
+            raise ValueError("autoreset_mode must be 'next_step' or 'same_step'")
+        self.metadata = {**self.metadata, "autoreset_mode": mode}
+        if layouts is not None:
+            if "sensor_positions" in kwargs or "task" in kwargs or "n_sensors" in kwargs:
+                raise TypeError("give either layouts=... or sensor_positions/task/n_sensors, not both")
+            scenario = resolve_scenario(n_uavs=1, sensor_positions=layouts[0], **kwargs)
+            if len(layouts) != num_envs:
+                raise ValueError(f"layouts holds {len(layouts)} maps, expected num_envs = {num_envs}")
+            maps = [validate_positions(lay, scenario.params, name=f"layouts[{i}]") for i, lay in enumerate(layouts)]
+        else:
+            scenario = resolve_scenario(n_uavs=1, **kwargs)
+            maps = [scenario.positions] * int(num_envs)
+        self.scenario = scenario
+        self.params = scenario.params
+        self.num_envs = int(num_envs)
+        self.sim = BatchedSim(maps, scenario.params, n_uavs=1)
+        self._observer = make_observer(self.sim, scenario.obs_mode)
+        low, high = self._observer.low_high()
+        self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.single_action_space = spaces.Discrete(4)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.render_mode = None
+        self._actions = np.zeros((self.num_envs, 1), dtype=np.int64)
+        self._pending_reset = np.zeros(self.num_envs, dtype=bool)
+        self._started = False
+
+    def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
+        if seed is not None:
+            first = seed if isinstance(seed, (int, np.integer)) else seed[0]
+            self.action_space.seed(int(first))
+            self._np_random_seed = int(first)
+        mask = None
+        if options is not None and "reset_mask" in options:
+            mask = np.asarray(options["reset_mask"], dtype=bool)
+            if mask.shape != (self.num_envs,):
+                raise ValueError(f"options['reset_mask'] must have shape ({self.num_envs},), got {mask.shape}")
+            if not self._started and not mask.all():
+                raise ValueError("the first reset must reset every copy")
+        self.sim.reset(mask)
+        self._pending_reset[:] = False if mask is None else self._pending_reset & ~mask
+        self._started = True
+        return self._observer()[:, 0].copy(), {}
+
+    def step(self, actions: ArrayLike):
+        if not self._started:
+            raise RuntimeError("step() called before reset(): call reset() first")
+        a = np.asarray(actions)
+        if a.shape != (self.num_envs,):
+            raise ValueError(f"actions must have shape ({self.num_envs},), got {a.shape}")
+        if a.dtype.kind not in "iu":
+            raise TypeError(f"actions must be integers in 0..3, got dtype {a.dtype}")
+        if ((a < 0) | (a > 3)).any():
+            i = int(np.flatnonzero((a < 0) | (a > 3))[0])
+            raise ValueError(f"actions[{i}] must be in 0..3, got {a[i]}")
+        sim = self.sim
+        next_step = self.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+        resetting = self._pending_reset.copy() if next_step else None
+        if next_step and resetting.any():
+            sim.reset(resetting)
+        self._actions[:, 0] = a
+        result = sim.step(self._actions, validate=False)
+        rewards = result.reward[:, 0].copy()
+        terminated = result.terminated.copy()
+        infos: dict[str, Any] = {}
+        if next_step and resetting.any():
+            # Copies reset at this step ran their first move from t = 0; Gymnasium's next-step
+            # convention returns the reset observation instead, so undo that move.
+            sim.reset(resetting)
+            rewards[resetting] = 0.0
+            terminated[resetting] = False
+        if terminated.any():
+            infos["episode"] = {
+                "J": sim.objective.copy(),
+                "time_avg_aoi": sim.time_avg_aoi.copy(),
+                "time_max_aoi": sim.time_max_aoi.copy(),
+                "moves": sim.moves[:, 0].copy(),
+                "out_of_area_moves": sim.oob_moves[:, 0].copy(),
+                "decision_epochs": sim.steps.copy(),
+            }
+            infos["_episode"] = terminated.copy()
+        obs = self._observer()[:, 0].copy()
+        if next_step:
+            self._pending_reset = terminated.copy()
+        elif terminated.any():
+            infos["final_obs"] = obs
+            infos["_final_obs"] = terminated.copy()
+            sim.reset(terminated)
+            obs = self._observer()[:, 0].copy()
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        return obs, rewards, terminated, truncated, infos
+
+    def close_extras(self, **kwargs: Any) -> None:
+        pass
