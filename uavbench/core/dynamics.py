@@ -1,9 +1,9 @@
-"""The dynamics of MODEL.md for B environments x K UAVs at once: the only implementation.
+"""The state of B environments x K UAVs, and the step of MODEL.md's dynamics over all of them.
 
 Every face of the simulator (PettingZoo, Gymnasium, the vector env) steps this class. The
 state is a set of NumPy arrays; `step` advances every environment to its next decision epoch,
 the end of the earliest move in progress, applying every packet received on the way and
-integrating the average and maximum AoI exactly over the elapsed time.
+integrating the average and maximum AoI exactly over the elapsed time (`kernel.step_kernel`).
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .grid import HANGAR_CELL, neighbour_table
+from .kernel import step_kernel
 from .layout import Layout, compile_layout
 from .params import SystemParams
 
@@ -90,7 +91,6 @@ class BatchedSim:
 
     def _allocate(self) -> None:
         b, k, n = self.n_envs, self.n_uavs, self.n_sensors
-        e = k * self.max_per_cell
         self.t = np.zeros(b)                              # clock at the current epoch, s
         self.gen_time = np.zeros((b, n + 1))              # g_i; column N is the padding sensor
         self.gen_time[:, n] = np.inf
@@ -112,14 +112,11 @@ class BatchedSim:
         self.moves = np.zeros((b, k), dtype=np.int64)
         self.oob_moves = np.zeros((b, k), dtype=np.int64)
         self.steps = np.zeros(b, dtype=np.int64)
-        # step buffers
-        self._rows = np.arange(b)
-        self._rows_e = np.repeat(self._rows[:, None], e, axis=1)
-        self._rows_k = np.repeat(self._rows[:, None], k, axis=1)
-        self._scratch = np.empty((b, n + 1))
+        # step outputs, reused by every step
         self._reward = np.zeros((b, k))
         self._dt = np.zeros(b)
         self._oob_out = np.zeros((b, k), dtype=bool)
+        self._result = StepResult(self._reward, self.terminated, self._dt, self._oob_out)
 
     # ------------------------------------------------------------------ reset
     def reset(self, mask: NDArray[np.bool_] | None = None) -> None:
@@ -199,125 +196,15 @@ class BatchedSim:
             )
         a = self.validate_actions(actions) if validate else np.asarray(actions, dtype=np.int64)
         p = self.params
-        ready = self.ready
-        t0 = self.t
-
-        # 1. Start the moves of the ready UAVs (a move off the grid "targets" the dummy cell J).
-        arrive = t0 + p.move_time_s
-        if self.n_uavs == 1:  # every UAV is ready at every epoch
-            target = self._neighbour[self.uav_cell[:, 0], a[:, 0]][:, None]
-            oob = target == self.n_cells
-            self.uav_cell = np.where(oob, self.uav_cell, target)
-            self.move_collect = target
-            self.move_oob = oob
-            self.move_arrive = arrive[:, None]
-            self.move_end = self.move_arrive + self._cell_hover[self._rows_k, target]
-        else:
-            target = self._neighbour[self.uav_cell, np.where(ready, a, 0)]
-            oob = ready & (target == self.n_cells)
-            self.uav_cell = np.where(ready & ~oob, target, self.uav_cell)
-            self.move_collect = np.where(ready, target, self.move_collect)
-            self.move_oob = np.where(ready, oob, self.move_oob)
-            self.move_arrive = np.where(ready, arrive[:, None], self.move_arrive)
-            hover = self._cell_hover[self._rows_k, self.move_collect]
-            self.move_end = np.where(ready, self.move_arrive + hover, self.move_end)
-        self.moves += ready
-        self.oob_moves += oob
-
-        # 2. The next epoch is the earliest end of a move in progress.
-        t1 = self.move_end.min(axis=1)
-
-        # 3. Packets received in (t0, t1], in time order, and the exact AoI integrals.
-        self._advance_aoi(t0, t1)
-
-        # 4. Rewards of the UAVs whose move ends now, objective, termination.
-        self.t = t1
-        self.ready = self.move_end <= t1[:, None]
-        avg, mx = self.avg_aoi, self.max_aoi
-        state_reward = p.weight_avg_aoi / (1.0 + avg) + p.weight_max_aoi / (1.0 + mx)
-        np.copyto(self._oob_out, self.ready & self.move_oob)
-        np.copyto(
-            self._reward,
-            np.where(self.ready, np.where(self._oob_out, -p.out_of_area_penalty, state_reward[:, None]), 0.0),
+        step_kernel(
+            a, self._neighbour, self._cell_sensors, self._cell_done, self._cell_start, self._cell_hover,
+            self.gen_time, self.t, self.sum_gen_time, self.min_gen_time,
+            self.uav_cell, self.move_collect, self.move_oob, self.move_arrive, self.move_end, self.ready,
+            self.moves, self.oob_moves,
+            self.objective_sum, self.objective_epochs, self.avg_aoi_integral, self.max_aoi_integral, self.steps,
+            self._reward, self._dt, self._oob_out, self.terminated, self.needs_reset,
+            self.n_sensors, self.n_cells, p.move_time_s, p.horizon_s,
+            p.weight_avg_aoi, p.weight_max_aoi, p.out_of_area_penalty,
         )
-        counted = t1 <= p.horizon_s
-        self.objective_sum += np.where(counted, p.weight_avg_aoi * avg + p.weight_max_aoi * mx, 0.0)
-        self.objective_epochs += counted
-        self.steps += 1
-        np.copyto(self.terminated, t1 >= p.horizon_s)
-        self.needs_reset |= self.terminated
-        np.subtract(t1, t0, out=self._dt)
-        return StepResult(self._reward, self.terminated, self._dt, self._oob_out)
+        return self._result
 
-    def _advance_aoi(self, t0: NDArray[np.float64], t1: NDArray[np.float64]) -> None:
-        """Apply the receptions in (t0, t1] and add the exact AoI integrals over [t0, min(t1, T)].
-
-        Each move in progress collects its cell's sensors in upload order: sensor slot s is
-        sampled at arrive + start[s] and received at arrive + done[s]. Between receptions the
-        minimum generation time is constant, so the integral of the maximum AoI is a sum over
-        the segments between the sorted reception times.
-        """
-        n = self.n_sensors
-        b, k = self.n_envs, self.n_uavs
-        cells = self.move_collect
-        sensors = self._cell_sensors[self._rows_k, cells].reshape(b, -1)                      # (B, E)
-        tau = (self.move_arrive[..., None] + self._cell_done[self._rows_k, cells]).reshape(b, -1)
-        g_new = (self.move_arrive[..., None] + self._cell_start[self._rows_k, cells]).reshape(b, -1)
-        inside = (tau > t0[:, None]) & (tau <= t1[:, None])
-        tau = np.where(inside, tau, np.inf)
-        if k > 1:  # several moves may overlap: sort their receptions by time
-            order = np.argsort(tau, axis=1, kind="stable")
-            sensors = np.take_along_axis(sensors, order, axis=1)
-            tau = np.take_along_axis(tau, order, axis=1)
-            g_new = np.take_along_axis(g_new, order, axis=1)
-            inside = np.take_along_axis(inside, order, axis=1)
-        g_old = self.gen_time[self._rows_e, sensors]
-        g_after = g_new
-        g_seg_new = np.where(inside, g_new, np.inf)
-        superseded = None
-        if k > 1:  # a sensor received twice in one interval (two UAVs over one cell)
-            same = (sensors[:, :, None] == sensors[:, None, :]) & inside[:, :, None] & inside[:, None, :]
-            earlier = same & np.tri(sensors.shape[1], k=-1, dtype=bool)[None]          # e' < e
-            later = same & ~np.tri(sensors.shape[1], dtype=bool)[None]                  # e' > e
-            prev_new = np.where(earlier, g_new[:, None, :], -np.inf).max(axis=2)
-            g_old = np.where(prev_new > -np.inf, np.maximum(g_old, prev_new), g_old)
-            superseded = later.any(axis=2)
-            g_seg_new = np.where(superseded, np.inf, g_seg_new)
-            g_after = np.maximum(g_new, g_old)
-        drop = np.where(inside, np.maximum(g_after - g_old, 0.0), 0.0)                   # (B, E)
-
-        # Minimum generation time of the sensors that receive nothing in this interval.
-        scratch = self._scratch
-        np.copyto(scratch, self.gen_time)
-        scratch[self._rows_e, sensors] = np.inf
-        rest_min = scratch[:, :n].min(axis=1)
-
-        # Segment m (m = 0..E) lies between the m-th and (m+1)-th reception.
-        horizon = self.params.horizon_s
-        lo = np.minimum(t0, horizon)
-        hi = np.minimum(t1, horizon)
-        suffix_old = np.minimum.accumulate(g_old[:, ::-1], axis=1)[:, ::-1]
-        prefix_new = np.minimum.accumulate(g_seg_new, axis=1)
-        inf_col = np.full((b, 1), np.inf)
-        seg_min = np.minimum(
-            rest_min[:, None],
-            np.minimum(np.concatenate([suffix_old, inf_col], axis=1), np.concatenate([inf_col, prefix_new], axis=1)),
-        )                                                                                 # (B, E+1)
-        bounds = np.concatenate([lo[:, None], np.clip(tau, lo[:, None], hi[:, None]), hi[:, None]], axis=1)
-        seg_len = np.diff(bounds, axis=1)
-        span = hi - lo
-        mid = 0.5 * (hi + lo)
-        self.max_aoi_integral += span * mid - (seg_len * np.where(seg_len > 0, seg_min, 0.0)).sum(axis=1)
-        late = np.maximum(hi[:, None] - np.where(inside, tau, hi[:, None]), 0.0)
-        self.avg_aoi_integral += span * (mid - self.sum_gen_time / n) - (drop * late).sum(axis=1) / n
-
-        # Commit the receptions.
-        self.sum_gen_time += drop.sum(axis=1)
-        write = np.where(inside, g_after, g_old)
-        final = write if superseded is None else np.where(superseded, np.inf, write)
-        self.min_gen_time = np.minimum(rest_min, final.min(axis=1))
-        if k > 1:
-            np.maximum.at(self.gen_time, (self._rows_e, sensors), write)
-        else:
-            self.gen_time[self._rows_e, sensors] = write
-        self.gen_time[:, n] = np.inf

@@ -55,7 +55,9 @@ def task_rngs(stream: str, seed: int) -> tuple[np.random.Generator, np.random.Ge
     return np.random.Generator(np.random.PCG64(layout_ss)), np.random.Generator(np.random.PCG64(disaster_ss))
 
 
-def generate_layout(placement: str, n_sensors: int, params: SystemParams, rng: np.random.Generator) -> NDArray[np.float64]:
+def generate_layout(
+    placement: str, n_sensors: int, params: SystemParams, rng: np.random.Generator
+) -> NDArray[np.float64]:
     """Draw a pre-disaster layout with the named placement."""
     if placement not in PLACEMENTS:
         raise ValueError(f"unknown placement {placement!r} (known: {', '.join(PLACEMENTS)})")
