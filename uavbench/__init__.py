@@ -1,14 +1,20 @@
-"""uavbench: a benchmark of UAV trajectory planning for fresh data collection (age of information)."""
+"""uavbench: a benchmark of UAV trajectory planning for fresh data collection (age of information).
+
+    >>> import uavbench
+    >>> env = uavbench.parallel_env(task="uavbench/paper-v0", split="test", index=0)
+    >>> task = uavbench.make_task("uavbench/paper-v0", split="test", index=0)
+"""
 
 from .core import BatchedSim, SystemParams
 from .envs import AoIEnv, AoIParallelEnv, AoIVectorEnv, env, parallel_env, raw_env
 from .envs.registration import register_gym_ids
+from .tasks import Task, list_tasks, make_task, task_spec
 
 __version__ = "0.1.0"
 
-register_gym_ids()
+register_gym_ids([tid for tid in list_tasks() if task_spec(tid).n_uavs == 1])
 
 __all__ = [
     "SystemParams", "BatchedSim", "AoIParallelEnv", "AoIEnv", "AoIVectorEnv",
-    "parallel_env", "env", "raw_env", "__version__",
+    "parallel_env", "env", "raw_env", "Task", "list_tasks", "make_task", "task_spec", "__version__",
 ]

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .grid import HANGAR_CELL, neighbour_table
-from .kernel import step_kernel
+from . import kernel as K
 from .layout import Layout, compile_layout
 from .params import SystemParams
 
@@ -74,8 +74,9 @@ class BatchedSim:
         self.n_sensors = compiled[0].n_sensors
         self.max_per_cell = cmax
         self._cell_sensors = np.stack([lay.cell_sensors for lay in compiled])          # (B, J+1, c)
-        self._cell_done = np.stack([lay.cell_done_offset for lay in compiled])         # (B, J+1, c)
-        self._cell_start = np.stack([lay.cell_start_offset for lay in compiled])       # (B, J+1, c)
+        self._cell_sched = np.stack(                                                     # (B, J+1, c, 2)
+            [np.stack([lay.cell_start_offset, lay.cell_done_offset], axis=-1) for lay in compiled]
+        )
         self._cell_hover = np.stack([lay.cell_hover for lay in compiled])              # (B, J+1)
         self.cell_count = np.stack([lay.cell_count for lay in compiled])               # (B, J+1)
 
@@ -91,53 +92,54 @@ class BatchedSim:
 
     def _allocate(self) -> None:
         b, k, n = self.n_envs, self.n_uavs, self.n_sensors
-        self.t = np.zeros(b)                              # clock at the current epoch, s
+        # Packed state (few arrays make a cheap kernel call); the named attributes are views.
+        self._env_f = np.zeros((b, 7))
+        self._env_i = np.zeros((b, 2), dtype=np.int64)
+        self._env_b = np.zeros((b, 2), dtype=bool)
+        self._uav_f = np.zeros((b, k, 3))
+        self._uav_i = np.zeros((b, k, 4), dtype=np.int64)
+        self._uav_b = np.zeros((b, k, 3), dtype=bool)
         self.gen_time = np.zeros((b, n + 1))              # g_i; column N is the padding sensor
         self.gen_time[:, n] = np.inf
-        self.sum_gen_time = np.zeros(b)                   # sum of g_i over the N sensors
-        self.min_gen_time = np.zeros(b)                   # min of g_i over the N sensors
-        self.uav_cell = np.full((b, k), HANGAR_CELL, dtype=np.int64)  # cell at the end of the move
-        self.move_end = np.zeros((b, k))
-        self.move_arrive = np.zeros((b, k))
-        self.move_collect = np.full((b, k), self.n_cells, dtype=np.int64)  # J = collects nothing
-        self.move_oob = np.zeros((b, k), dtype=bool)
-        self.ready = np.ones((b, k), dtype=bool)
-        self.terminated = np.zeros(b, dtype=bool)
-        self.needs_reset = np.ones(b, dtype=bool)
-        # episode statistics
-        self.objective_sum = np.zeros(b)
-        self.objective_epochs = np.zeros(b, dtype=np.int64)
-        self.avg_aoi_integral = np.zeros(b)
-        self.max_aoi_integral = np.zeros(b)
-        self.moves = np.zeros((b, k), dtype=np.int64)
-        self.oob_moves = np.zeros((b, k), dtype=np.int64)
-        self.steps = np.zeros(b, dtype=np.int64)
-        # step outputs, reused by every step
-        self._reward = np.zeros((b, k))
-        self._dt = np.zeros(b)
-        self._oob_out = np.zeros((b, k), dtype=bool)
-        self._result = StepResult(self._reward, self.terminated, self._dt, self._oob_out)
+        self.t = self._env_f[:, K.ENV_T]                  # clock at the current epoch, s
+        self.sum_gen_time = self._env_f[:, K.ENV_SUM_GEN]  # sum of g_i over the N sensors
+        self.min_gen_time = self._env_f[:, K.ENV_MIN_GEN]  # min of g_i over the N sensors
+        self.objective_sum = self._env_f[:, K.ENV_OBJECTIVE]
+        self.avg_aoi_integral = self._env_f[:, K.ENV_AVG_INT]
+        self.max_aoi_integral = self._env_f[:, K.ENV_MAX_INT]
+        self.dt = self._env_f[:, K.ENV_DT]                 # duration of the last step, s
+        self.objective_epochs = self._env_i[:, K.ENV_EPOCHS]
+        self.steps = self._env_i[:, K.ENV_STEPS]
+        self.terminated = self._env_b[:, K.ENV_TERMINATED]
+        self.needs_reset = self._env_b[:, K.ENV_NEEDS_RESET]
+        self.move_arrive = self._uav_f[:, :, K.UAV_ARRIVE]
+        self.move_end = self._uav_f[:, :, K.UAV_END]
+        self._reward = self._uav_f[:, :, K.UAV_REWARD]
+        self.uav_cell = self._uav_i[:, :, K.UAV_CELL]      # cell at the end of the move in progress
+        self.move_collect = self._uav_i[:, :, K.UAV_COLLECT]  # cell it collects, J = nothing
+        self.moves = self._uav_i[:, :, K.UAV_MOVES]
+        self.oob_moves = self._uav_i[:, :, K.UAV_OOB_MOVES]
+        self.move_oob = self._uav_b[:, :, K.UAV_OOB]
+        self.ready = self._uav_b[:, :, K.UAV_READY]
+        self._oob_out = self._uav_b[:, :, K.UAV_OOB_OUT]
+        self._result = StepResult(self._reward, self.terminated, self.dt, self._oob_out)
+        p = self.params
+        self._consts = np.array(
+            [n, self.n_cells, p.move_time_s, p.horizon_s, p.weight_avg_aoi, p.weight_max_aoi, p.out_of_area_penalty]
+        )
+        self.reset()
+        self.needs_reset[:] = True
 
     # ------------------------------------------------------------------ reset
     def reset(self, mask: NDArray[np.bool_] | None = None) -> None:
         """Put the copies selected by `mask` (all by default) back at t = 0, UAVs at the hangar."""
-        m = slice(None) if mask is None else np.asarray(mask, dtype=bool)
-        n = self.n_sensors
-        self.t[m] = 0.0
-        self.gen_time[m, :n] = 0.0
-        self.sum_gen_time[m] = 0.0
-        self.min_gen_time[m] = 0.0
+        m = slice(None) if mask is None else np.array(mask, dtype=bool)  # a copy: mask may be a view of our state
+        for packed in (self._env_f, self._env_i, self._env_b, self._uav_f, self._uav_i, self._uav_b):
+            packed[m] = 0
+        self.gen_time[m, : self.n_sensors] = 0.0
         self.uav_cell[m] = HANGAR_CELL
-        self.move_end[m] = 0.0
-        self.move_arrive[m] = 0.0
         self.move_collect[m] = self.n_cells
-        self.move_oob[m] = False
         self.ready[m] = True
-        self.terminated[m] = False
-        self.needs_reset[m] = False
-        for arr in (self.objective_sum, self.objective_epochs, self.avg_aoi_integral,
-                    self.max_aoi_integral, self.moves, self.oob_moves, self.steps):
-            arr[m] = 0
 
     # ------------------------------------------------------------------ metrics
     @property
@@ -156,8 +158,9 @@ class BatchedSim:
 
     @property
     def objective(self) -> NDArray[np.float64]:
-        """(B,) paper objective J (eq. 9) over the epochs so far with t_z <= T."""
-        return self.objective_sum / np.maximum(self.objective_epochs, 1)
+        """(B,) paper objective J (eq. 9) over the epochs so far with t_z <= T (NaN before the first)."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(self.objective_epochs > 0, self.objective_sum / np.maximum(self.objective_epochs, 1), np.nan)
 
     @property
     def time_avg_aoi(self) -> NDArray[np.float64]:
@@ -195,16 +198,9 @@ class BatchedSim:
                 "call reset() first, and again after an episode has terminated"
             )
         a = self.validate_actions(actions) if validate else np.asarray(actions, dtype=np.int64)
-        p = self.params
-        step_kernel(
-            a, self._neighbour, self._cell_sensors, self._cell_done, self._cell_start, self._cell_hover,
-            self.gen_time, self.t, self.sum_gen_time, self.min_gen_time,
-            self.uav_cell, self.move_collect, self.move_oob, self.move_arrive, self.move_end, self.ready,
-            self.moves, self.oob_moves,
-            self.objective_sum, self.objective_epochs, self.avg_aoi_integral, self.max_aoi_integral, self.steps,
-            self._reward, self._dt, self._oob_out, self.terminated, self.needs_reset,
-            self.n_sensors, self.n_cells, p.move_time_s, p.horizon_s,
-            p.weight_avg_aoi, p.weight_max_aoi, p.out_of_area_penalty,
+        K.step_kernel(
+            a, self._neighbour, self._cell_sensors, self._cell_sched, self._cell_hover, self.gen_time,
+            self._env_f, self._env_i, self._env_b, self._uav_f, self._uav_i, self._uav_b, self._consts,
         )
         return self._result
 

@@ -23,6 +23,7 @@ Its size does not depend on N, so one network can serve every sensor density.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from .dynamics import BatchedSim
@@ -49,6 +50,31 @@ def aoi_obs_high(sim: BatchedSim) -> float:
     return float(np.float32(1.0 + longest_move / p.horizon_s) * np.float32(1.0001))
 
 
+@njit(cache=True, nogil=True)
+def _write_paper_obs(t, gen_time, uav_cell, offsets, centres, horizon, out):
+    n_envs, n_uavs, size = out.shape
+    n_sensors = gen_time.shape[1] - 1
+    width = offsets.shape[1]
+    inv_t = 1.0 / horizon
+    base = n_sensors + width
+    for b in range(n_envs):
+        remaining = max(horizon - t[b], 0.0) * inv_t
+        for k in range(n_uavs):
+            row = out[b, k]
+            for i in range(n_sensors):
+                row[i] = (t[b] - gen_time[b, i]) * inv_t
+            cell = uav_cell[b, k]
+            for j in range(width):
+                row[n_sensors + j] = offsets[cell, j]
+            row[base] = remaining
+            slot = base + 1
+            for other in range(n_uavs):
+                if other != k:
+                    row[slot] = centres[uav_cell[b, other], 0] - centres[cell, 0]
+                    row[slot + 1] = centres[uav_cell[b, other], 1] - centres[cell, 1]
+                    slot += 2
+
+
 class PaperObserver:
     """Writes the paper observation of every UAV of every copy into a reused buffer."""
 
@@ -64,7 +90,6 @@ class PaperObserver:
         self._offsets = ((centres[None, :, :] - centres[:, None, :]) / p.area_side_m).reshape(j, 2 * j).astype(np.float32)
         self._centres = (centres / p.area_side_m).astype(np.float32)
         self._buf = np.zeros((b, k, self.size), dtype=np.float32)
-        self._inv_t = 1.0 / p.horizon_s
 
     def low_high(self) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
         sim = self.sim
@@ -78,18 +103,8 @@ class PaperObserver:
 
     def __call__(self) -> NDArray[np.float32]:
         sim = self.sim
-        n, j, k = sim.n_sensors, sim.n_cells, sim.n_uavs
-        buf = self._buf
-        aoi = (sim.t[:, None] - sim.gen_time[:, :n]) * self._inv_t
-        buf[:, :, :n] = aoi[:, None, :]
-        np.take(self._offsets, sim.uav_cell, axis=0, out=buf[:, :, n : n + 2 * j])
-        buf[:, :, n + 2 * j] = (np.maximum(sim.params.horizon_s - sim.t, 0.0) * self._inv_t)[:, None]
-        if k > 1:
-            pos = self._centres[sim.uav_cell]                                        # (B, K, 2)
-            rel = pos[:, None, :, :] - pos[:, :, None, :]                            # (B, K, K', 2)
-            others = ~np.eye(k, dtype=bool)
-            buf[:, :, n + 2 * j + 1 :] = rel[:, others].reshape(sim.n_envs, k, 2 * (k - 1)) if k > 1 else 0
-        return buf
+        _write_paper_obs(sim.t, sim.gen_time, sim.uav_cell, self._offsets, self._centres, sim.params.horizon_s, self._buf)
+        return self._buf
 
 
 class GridObserver:

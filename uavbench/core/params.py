@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Any
 
@@ -70,7 +71,7 @@ class SystemParams:
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
                 raise TypeError(
                     f"SystemParams.{field.name} must be a real number, got {type(value).__name__} {value!r}"
                 )
@@ -92,6 +93,11 @@ class SystemParams:
                 "SystemParams.cell_side_m must satisfy l <= sqrt(2) * r so that the coverage disc "
                 f"covers a whole cell: l = {self.cell_side_m} m > sqrt(2) * {self.coverage_radius_m} m "
                 f"= {math.sqrt(2.0) * self.coverage_radius_m:.3f} m"
+            )
+        if self.horizon_s < self.move_time_s:
+            raise ValueError(
+                f"SystemParams.horizon_s = {self.horizon_s} s is shorter than one move "
+                f"(decision_time_s + cell_side_m / speed_mps = {self.move_time_s} s): no decision epoch fits in T"
             )
         if self.cell_side_m > self.area_side_m:
             raise ValueError(

@@ -36,8 +36,9 @@ class AoIParallelEnv(ParallelEnv):
     ## Steps and several UAVs
     A step advances to the next decision epoch: the end of the earliest move in progress. A UAV
     whose move has ended is *ready* (`infos[agent]["ready"]`, `infos[agent]["action_mask"]` all
-    ones); only ready UAVs' actions are applied. A busy UAV's action may be omitted and is ignored
-    when given (its `action_mask` is all zeros). With K = 1 every step is one move, exactly the
+    ones); only ready UAVs' actions are applied. A busy UAV's action may be omitted; when given it
+    must still be a valid action, and it is ignored (its `action_mask` is all zeros). Move ends less
+    than 1e-9 s apart are one epoch. With K = 1 every step is one move, exactly the
     paper's semi-Markov model.
 
     ## Reward

@@ -17,6 +17,8 @@ from .config import resolve_scenario
 
 __all__ = ["AoIVectorEnv"]
 
+_AUTORESET_NAMES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
+
 
 class AoIVectorEnv(VectorEnv):
     """`num_envs` single-UAV copies of the AoI problem, vectorised over the NumPy core.
@@ -50,9 +52,13 @@ class AoIVectorEnv(VectorEnv):
         kwargs.pop("n_uavs", None)
         if kwargs.get("render_mode") is not None:
             raise ValueError("AoIVectorEnv does not render; render a single uavbench env instead")
-        mode = AutoresetMode(autoreset_mode)
-        if mode == AutoresetMode.DISABLED:
-            raise ValueError("autoreset_mode must be 'next_step' or 'same_step'")
+        mode = _AUTORESET_NAMES.get(autoreset_mode, autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
+        try:
+            mode = AutoresetMode(mode)
+        except ValueError:
+            mode = None
+        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+            raise ValueError(f"autoreset_mode must be 'next_step' or 'same_step' (or an AutoresetMode), got {autoreset_mode!r}")
         self.metadata = {**self.metadata, "autoreset_mode": mode}
         if layouts is not None:
             if "sensor_positions" in kwargs or "task" in kwargs or "n_sensors" in kwargs:
@@ -116,22 +122,15 @@ class AoIVectorEnv(VectorEnv):
         result = sim.step(self._actions, validate=False)
         rewards = result.reward[:, 0].copy()
         terminated = result.terminated.copy()
-        infos: dict[str, Any] = {}
         if next_step and resetting.any():
             # Copies reset at this step ran their first move from t = 0; Gymnasium's next-step
             # convention returns the reset observation instead, so undo that move.
             sim.reset(resetting)
             rewards[resetting] = 0.0
             terminated[resetting] = False
+        infos = self._infos(result.out_of_bounds[:, 0])
         if terminated.any():
-            infos["episode"] = {
-                "J": sim.objective.copy(),
-                "time_avg_aoi": sim.time_avg_aoi.copy(),
-                "time_max_aoi": sim.time_max_aoi.copy(),
-                "moves": sim.moves[:, 0].copy(),
-                "out_of_area_moves": sim.oob_moves[:, 0].copy(),
-                "decision_epochs": sim.steps.copy(),
-            }
+            infos["episode"] = self._episode_stats()
             infos["_episode"] = terminated.copy()
         obs = self._observer()[:, 0].copy()
         if next_step:
@@ -139,10 +138,35 @@ class AoIVectorEnv(VectorEnv):
         elif terminated.any():
             infos["final_obs"] = obs
             infos["_final_obs"] = terminated.copy()
+            infos["final_info"] = {**self._infos(result.out_of_bounds[:, 0]), "episode": infos["episode"],
+                                   "_episode": terminated.copy()}
+            infos["_final_info"] = terminated.copy()
             sim.reset(terminated)
             obs = self._observer()[:, 0].copy()
         truncated = np.zeros(self.num_envs, dtype=bool)
         return obs, rewards, terminated, truncated, infos
+
+    def _infos(self, out_of_bounds) -> dict[str, Any]:
+        """Per-copy step information as batched arrays (as `AoIEnv`'s info, one entry per copy)."""
+        sim = self.sim
+        every = np.ones(self.num_envs, dtype=bool)
+        infos: dict[str, Any] = {
+            "t": sim.t.copy(), "dt": sim.dt.copy(), "avg_aoi": sim.avg_aoi, "max_aoi": sim.max_aoi,
+            "out_of_bounds": np.array(out_of_bounds, dtype=bool),
+        }
+        infos.update({f"_{key}": every for key in list(infos)})
+        return infos
+
+    def _episode_stats(self) -> dict[str, Any]:
+        sim = self.sim
+        return {
+            "J": sim.objective.copy(),
+            "time_avg_aoi": sim.time_avg_aoi.copy(),
+            "time_max_aoi": sim.time_max_aoi.copy(),
+            "moves": sim.moves[:, 0].copy(),
+            "out_of_area_moves": sim.oob_moves[:, 0].copy(),
+            "decision_epochs": sim.steps.copy(),
+        }
 
     def close_extras(self, **kwargs: Any) -> None:
         pass

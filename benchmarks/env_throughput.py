@@ -1,0 +1,170 @@
+"""Env-steps per second of every uavbench face, against PettingZoo MPE `simple_spread_v3`.
+
+    python benchmarks/env_throughput.py [--seconds 3] [--out benchmarks/results/env_throughput.md]
+
+Runs in one process pinned to one core, with random actions, in one run so that the ratios
+against the peer are measured under the same conditions. A step is one env step of one copy:
+the batched core at B = 1024 doing one `step` counts 1024 env-steps. The batched rows include
+writing the paper observation of every copy.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse
+import platform
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+
+def pin_to_one_core() -> str:
+    try:
+        core = sorted(os.sched_getaffinity(0))[0]
+        os.sched_setaffinity(0, {core})
+        return f"pinned to core {core}"
+    except (AttributeError, OSError):
+        return "not pinned"
+
+
+def rate(step_once: Callable[[], int], seconds: float) -> float:
+    """Env-steps per second of calling `step_once` (which returns how many env-steps it did)."""
+    for _ in range(50):  # warm-up: compile, caches
+        step_once()
+    done, start = 0, time.perf_counter()
+    while (elapsed := time.perf_counter() - start) < seconds:
+        for _ in range(20):
+            done += step_once()
+    return done / elapsed
+
+
+def parallel_stepper(env, rng) -> Callable[[], int]:
+    env.reset(seed=0)
+    agents = list(env.possible_agents)
+    choices = rng.integers(0, 4, size=(4096, len(agents)))
+    i = 0
+
+    def step() -> int:
+        nonlocal i
+        row = choices[i & 4095]
+        i += 1
+        _, _, term, trunc, _ = env.step({a: int(row[k]) for k, a in enumerate(env.agents)})
+        if not env.agents or any(term.values()) or any(trunc.values()):
+            env.reset()
+        return 1
+
+    return step
+
+
+def mpe_stepper(rng) -> Callable[[], int]:
+    from mpe2 import simple_spread_v3
+
+    env = simple_spread_v3.parallel_env(max_cycles=25)
+    env.reset(seed=0)
+    spaces = {a: env.action_space(a) for a in env.possible_agents}
+    for s in spaces.values():
+        s.seed(0)
+
+    def step() -> int:
+        env.step({a: spaces[a].sample() for a in env.agents})
+        if not env.agents:
+            env.reset()
+        return 1
+
+    return step
+
+
+def gym_stepper(rng) -> Callable[[], int]:
+    import gymnasium as gym
+
+    import uavbench  # noqa: F401  (registers the ids)
+
+    env = gym.make("uavbench/AoI-v0", disable_env_checker=True).unwrapped
+    env.reset(seed=0)
+    choices = rng.integers(0, 4, size=4096)
+    i = 0
+
+    def step() -> int:
+        nonlocal i
+        _, _, term, trunc, _ = env.step(int(choices[i & 4095]))
+        i += 1
+        if term or trunc:
+            env.reset()
+        return 1
+
+    return step
+
+
+def batched_stepper(n_envs: int, rng) -> Callable[[], int]:
+    from uavbench.core import BatchedSim, SystemParams, make_observer
+    from uavbench.core.layout import random_positions
+
+    params = SystemParams()
+    sim = BatchedSim([random_positions(120, params, rng) for _ in range(n_envs)], params)
+    observe = make_observer(sim, "paper")
+    sim.reset()
+    choices = rng.integers(0, 4, size=(64, n_envs, 1))
+    i = 0
+
+    def step() -> int:
+        nonlocal i
+        result = sim.step(choices[i & 63], validate=False)
+        i += 1
+        if result.terminated.any():
+            sim.reset(result.terminated)
+        observe()
+        return n_envs
+
+    return step
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seconds", type=float, default=3.0, help="measuring time per row")
+    parser.add_argument("--batch-sizes", type=int, nargs="+", default=[1, 64, 1024, 8192])
+    parser.add_argument("--out", type=Path, default=None, help="also write the markdown table here")
+    args = parser.parse_args()
+
+    pinning = pin_to_one_core()
+    rng = np.random.default_rng(0)
+    import uavbench
+
+    rows: list[tuple[str, float]] = []
+    peer = rate(mpe_stepper(rng), args.seconds)
+    rows.append(("PettingZoo MPE simple_spread_v3 parallel env (peer)", peer))
+    rows.append(("uavbench.parallel_env, 1 UAV", rate(parallel_stepper(uavbench.parallel_env(), rng), args.seconds)))
+    rows.append(("uavbench.parallel_env, 4 UAVs", rate(parallel_stepper(uavbench.parallel_env(n_uavs=4), rng), args.seconds)))
+    rows.append(("gymnasium.make('uavbench/AoI-v0')", rate(gym_stepper(rng), args.seconds)))
+    for b in args.batch_sizes:
+        rows.append((f"BatchedSim + paper obs, B = {b}", rate(batched_stepper(b, rng), args.seconds)))
+
+    import gymnasium
+    import numba
+    import pettingzoo
+
+    lines = [
+        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores ({pinning}); "
+        f"Python {platform.python_version()}, NumPy {np.__version__}, Numba {numba.__version__}, "
+        f"PettingZoo {pettingzoo.__version__}, Gymnasium {gymnasium.__version__}, uavbench {uavbench.__version__}. "
+        "Paper setting: N = 120 sensors, 20 x 20 cells, random actions.",
+        "",
+        "| env | env-steps/s | x simple_spread_v3 |",
+        "|---|---:|---:|",
+    ]
+    for name, value in rows:
+        lines.append(f"| {name} | {value:,.0f} | {value / peer:,.1f} |")
+    table = "\n".join(lines)
+    print(table)
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(table + "\n")
+
+
+if __name__ == "__main__":
+    main()
