@@ -5,4 +5,4 @@ cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 . .venv/bin/activate
 export MPLBACKEND=Agg
-uavbench demo --out out/demo "$@"
+python -m uavbench.demo --out out/demo "$@"
