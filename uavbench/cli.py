@@ -7,6 +7,7 @@ status. A new subcommand (`run`, `submit`, ...) is one more function in that lis
     uavbench tasks                      # the families and their variants
     uavbench tasks --json               # the same, as JSON
     uavbench tasks show uavbench/paper-v0 [--split test] [--index 0] [--out PATH]
+    uavbench run [--tier quick] [--agents REF ...] [--tasks ID ... | --family F] [--seeds N ...]
 """
 
 from __future__ import annotations
@@ -123,8 +124,325 @@ def add_tasks_command(subparsers: Any) -> None:
     show.set_defaults(handler=_tasks_show)
 
 
+# uavbench run -----------------------------------------------------------------------------------
+def _ci_text(iv: Any, digits: int = 0) -> str:
+    if iv is None:
+        return "-"
+    if iv.high - iv.low <= 1e-12 * max(1.0, abs(iv.value)):
+        return f"{iv.value:.{digits}f}"
+    return f"{iv.value:.{digits}f} [{iv.low:.{digits}f}, {iv.high:.{digits}f}]"
+
+
+def _num_text(value: Any, digits: int = 0) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .agents import list_agents
+    from .bench import DEFAULT_TASK, get_tier, run_protocol, summarize
+    from .bench.progress import write_curves
+    from .tasks import families
+
+    tier = get_tier(args.tier)
+    if args.family:
+        fams = {f.family: f for f in families()}
+        if args.family not in fams:
+            raise ValueError(f"unknown family {args.family!r}; families are {sorted(fams)}")
+        tasks = [v.task_id for v in fams[args.family].variants]
+    else:
+        tasks = args.tasks or [DEFAULT_TASK]
+    agents = args.agents or list_agents()
+    records = run_protocol(agents, tasks, tier.name, seeds=args.seeds, store=args.store, executor=args.executor,
+                           workers=args.workers, timeout_s=args.timeout, memory_mb=args.memory_mb,
+                           progress=not args.no_progress, indices=args.indices, address=args.address,
+                           retry_failed=args.retry_failed)
+    out = args.out if args.out is not None else Path(args.store).parent
+    rows = summarize(records)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps([r.to_dict() for r in rows], indent=1, allow_nan=False) + "\n")
+    curves = write_curves(records, out)
+    if args.json:
+        print(json.dumps([r.to_dict() for r in rows], indent=1))
+    else:
+        header = ["agent", "ok/runs", "J [95% CI]", "J IQM", "gap", "normalized [95% CI]", "0-shot J", "adapt AUC",
+                  "P(impr.)"]
+        seeds = len(args.seeds) if args.seeds else tier.seeds
+        for group in dict.fromkeys(r.group for r in rows):
+            table = []
+            for r in (r for r in rows if r.group == group):
+                name = r.agent + (" *" if r.privileged else "")
+                poi = "best" if r.agent_ref == r.best_reference else (_num_text(r.poi.value, 2) if r.poi else "-")
+                table.append([name, f"{r.ok}/{r.runs}", _ci_text(r.J), _num_text(r.J_iqm and r.J_iqm.value),
+                              _num_text(r.gap and r.gap.value, 3), _ci_text(r.normalized, 3),
+                              _num_text(r.zero_shot_J), _num_text(r.adapt_auc), poi])
+            _print_table(f"{group}: protocol v0, tier {tier.name}, {seeds} seed(s) (J: lower is better; "
+                         "normalized: 0 = random, 1 = the lower bound)", header, table, [])
+        print("* privileged: knows the sensor map.  P(impr.): probability of a lower J than the best reference."
+              f"  All CIs: {out / 'summary.json'}")
+        bad = [r for r in records if r.status != "ok"]
+        for r in bad:
+            print(f"{r.status}: {r.agent} {r.task_id} test[{r.index}] seed {r.seed}: {r.reason}")
+        tb = curves["tensorboard"]
+        print(f"store: {args.store}   curves: {curves['csv']}"
+              + (f"   tensorboard: {tb}" if tb else " (tensorboard is not installed: CSV only)"))
+    try:
+        from .bench import leaderboard
+    except ImportError:
+        leaderboard = None
+    render = getattr(leaderboard, "render_leaderboard", None) or getattr(leaderboard, "render", None)
+    if render is not None and records:
+        written = render(records, out_dir=out / "leaderboards")
+        if written and not args.json:
+            print(f"leaderboards: {out / 'leaderboards'} ({len(written)} files)")
+    if args.strict and any(r.status != "ok" for r in records):
+        return 1
+    return 0
+
+
+def add_run_command(subparsers: Any) -> None:
+    run = subparsers.add_parser(
+        "run", help="run the benchmark protocol on agents and tasks, print the leaderboard",
+        description="Pre-train, adapt and evaluate agents on held-out test tasks (protocol v0, docs/protocol.md). "
+                    "Finished runs are kept in the store and skipped when the command is run again.")
+    run.add_argument("--tier", default="quick", help="budget tier: smoke, quick, standard, paper (default: quick)")
+    run.add_argument("--agents", nargs="+", metavar="REF", default=None,
+                     help="agents: registered names, path/file.py:Class, package.module:Class or entry points "
+                          "(default: every registered agent)")
+    which = run.add_mutually_exclusive_group()
+    which.add_argument("--tasks", nargs="+", metavar="ID", default=None,
+                       help="task variants (default: uavbench/paper-v0)")
+    which.add_argument("--family", default=None, help="every variant of this family")
+    run.add_argument("--seeds", nargs="+", type=int, default=None, help="training seeds (default: 0..tier.seeds-1)")
+    run.add_argument("--indices", nargs="+", type=int, default=None,
+                     help="test task indices (default: 0..tier.test_tasks-1)")
+    run.add_argument("--store", default=str(Path("runs") / "results.sqlite"),
+                     help="results database (default: runs/results.sqlite)")
+    run.add_argument("--executor", choices=("local", "ray", "inline"), default="local",
+                     help="local: a pool of processes; ray: a Ray cluster; inline: this process (debugging)")
+    run.add_argument("--address", default=None, help="Ray cluster address (default: start a local instance)")
+    run.add_argument("--workers", type=int, default=1, help="jobs run at once (default: 1)")
+    run.add_argument("--timeout", type=float, default=3600.0,
+                     help="seconds one phase of a job may take: building, pre-training, one test task (default: 3600)")
+    run.add_argument("--memory-mb", type=int, default=8192,
+                     help="address space a job may add, MiB (default: 8192; 0: no limit)")
+    run.add_argument("--out", type=Path, default=None,
+                     help="folder for summary.json, curves.csv, tensorboard/ and leaderboards/ (default: the store's)")
+    run.add_argument("--retry-failed", action="store_true", help="run failed cells again (ok and violations are kept)")
+    run.add_argument("--no-progress", action="store_true", help="no progress bars")
+    run.add_argument("--json", action="store_true", help="print the leaderboard rows as JSON")
+    run.add_argument("--strict", action="store_true", help="exit 1 if any run failed or violated its budget")
+    run.set_defaults(handler=_run)
+
+
+# uavbench submit / verify / leaderboard / plot / render ------------------------------------------
+def _default_source(store: str | None, out: Path) -> Any:
+    """The records to render: --store if given, else runs/results.sqlite if it exists, else `out`'s own."""
+    if store:
+        return store
+    default = Path("runs") / "results.sqlite"
+    return str(default) if default.exists() else out
+
+
+def _limits(args: argparse.Namespace) -> Any:
+    from .bench.sandbox import Limits
+
+    return Limits(memory_mb=args.memory_mb, timeout_s=args.timeout, cpu_s=args.cpu_s)
+
+
+def _submit(args: argparse.Namespace) -> int:
+    from .bench.submission import submit
+
+    sub = submit(args.agent, args.name, tier=args.tier, tasks=args.tasks, seeds=args.seeds, indices=args.indices,
+                 out_dir=args.out, store=args.store, limits=_limits(args), run_timeout_s=args.run_timeout,
+                 executor=args.executor, force=args.force, render=not args.no_render, keep_run_dir=args.keep_run)
+    if sub.status != "accepted":
+        print(f"REJECTED {sub.name}: {sub.reason}")
+        return 2
+    meta = sub.metadata
+    enf = (meta.get("sandbox") or {}).get("enforcement") or {}
+    print(f"submission {sub.name}: {sub.folder}")
+    print(f"  agent    {meta['agent_ref']} (sha256 {str(meta.get('agent_sha256'))[:16]}..., "
+          f"{'privileged' if meta['agent'].get('privileged') else 'not privileged'})")
+    print(f"  tier     {meta['tier']}, tasks {', '.join(meta['tasks'])}, seeds {meta['seeds']}")
+    confined = (f"writes confined to its run folder (Landlock ABI {enf['landlock_abi']})" if enf.get("landlock_abi")
+                else "writes not confined (no Landlock), checked afterwards")
+    print(f"  sandbox  {meta['sandbox']['wall_s']:.1f} s; {confined}; memory {meta['limits']['memory_mb']} MiB, "
+          f"wall clock {meta['limits']['timeout_s']:g} s")
+    for rec in sub.records:
+        j = (rec.get("metrics") or {}).get("J")
+        what = f"J = {j:.1f}" if rec.get("status") == "ok" and j is not None else rec.get("reason")
+        print(f"  {rec['status']:<9} {rec['task_id']} test[{rec['index']}] seed {rec['seed']}: {what}")
+    print(f"  results sha256 {meta['results_sha256']}")
+    if sub.rendered:
+        print(f"  leaderboard re-rendered: {len(sub.rendered)} files under {args.out}")
+    print(f"check it with: uavbench verify {sub.folder}")
+    return 1 if sub.failures else 0
+
+
+def add_submit_command(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "submit", help="run a third-party agent in the sandbox and file it on the leaderboard",
+        description="Run the protocol on AGENT in a sandboxed process (memory, CPU and wall-clock limits, writes "
+                    "confined to its run folder where Linux allows), write leaderboards/submissions/NAME/ and "
+                    "re-render the leaderboard. Exit status: 0 all runs ok, 1 filed with failed runs, 2 rejected. "
+                    "See docs/submit.md.")
+    p.add_argument("agent", metavar="AGENT", help="path/to/file.py:Class, package.module:Class or an entry point name")
+    p.add_argument("--name", required=True, help="the submission's name (letters, digits, '.', '_', '-')")
+    p.add_argument("--tier", default="quick", help="budget tier: smoke, quick, standard, paper (default: quick)")
+    p.add_argument("--tasks", nargs="+", metavar="ID", default=None, help="task variants (default: uavbench/paper-v0)")
+    p.add_argument("--seeds", nargs="+", type=int, default=None, help="training seeds (default: the tier's)")
+    p.add_argument("--indices", nargs="+", type=int, default=None, help="test task indices (default: the tier's)")
+    p.add_argument("--out", type=Path, default=Path("leaderboards"), help="leaderboard folder (default: leaderboards)")
+    p.add_argument("--store", default=None, help="reference results to render with (default: runs/results.sqlite "
+                                                 "if it exists, else the leaderboard folder's records); only read")
+    p.add_argument("--memory-mb", type=int, default=4096,
+                   help="address-space limit of the sandbox, MiB (default: 4096)")
+    p.add_argument("--timeout", type=float, default=3600.0, help="wall-clock limit of the sandbox, s (default: 3600)")
+    p.add_argument("--cpu-s", type=int, default=None, help="CPU-time limit, s (default: twice --timeout)")
+    p.add_argument("--run-timeout", type=float, default=None,
+                   help="seconds one phase may take inside the sandbox (default: --timeout)")
+    p.add_argument("--executor", choices=("local", "inline"), default="local",
+                   help="local: each job in its own process inside the sandbox (default); inline: the sandbox's")
+    p.add_argument("--force", action="store_true", help="replace a submission of the same name")
+    p.add_argument("--no-render", action="store_true", help="do not re-render the leaderboard")
+    p.add_argument("--keep-run", action="store_true", help="keep the sandbox's run folder in the submission")
+    p.set_defaults(handler=_submit)
+
+
+def _verify(args: argparse.Namespace) -> int:
+    from .bench.submission import verify
+
+    res = verify(args.folder, rtol=args.rtol, rerun=not args.no_rerun, keep_run_dir=args.keep_run)
+    for w in res.warnings:
+        print(f"warning: {w}")
+    if res.ok:
+        what = (f"{res.compared} run(s) reproduced (rtol {res.rtol:g})" if not args.no_rerun
+                else "hashes match (no re-run)")
+        print(f"OK {args.folder}: {what}, results hash matches")
+        return 0
+    print(f"REJECTED {args.folder}:")
+    for reason in res.reasons:
+        print(f"  {reason}")
+    return 1
+
+
+def add_verify_command(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "verify", help="re-run a submission and check its scores and results hash",
+        description="Check a submission folder: the sha256 of its results and of its agent's source, then re-run it "
+                    "from metadata.json in the sandbox and compare the scores (exactly; within --rtol, default 1e-6, "
+                    "for agents that learn). Exit status 0 when it is reproduced, 1 when rejected.")
+    p.add_argument("folder", metavar="FOLDER", type=Path, help="leaderboards/submissions/NAME")
+    p.add_argument("--rtol", type=float, default=None, help="relative tolerance on the scores (default: see above)")
+    p.add_argument("--no-rerun", action="store_true", help="check the hashes only")
+    p.add_argument("--keep-run", action="store_true", help="keep the re-run's folder (inside FOLDER)")
+    p.set_defaults(handler=_verify)
+
+
+def _leaderboard(args: argparse.Namespace) -> int:
+    from .bench.leaderboard import render_leaderboard
+
+    written = render_leaderboard(_default_source(args.store, args.out), args.out, keep_existing=not args.replace,
+                                 plots=not args.no_plots, html=not args.no_html, families=args.family)
+    for path in written:
+        if path.suffix in (".md", ".html", ".png"):
+            print(path)
+    print(f"{len(written)} files written under {args.out} (raw records included)")
+    return 0
+
+
+def add_leaderboard_command(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "leaderboard", help="re-render the leaderboards (markdown, plots, HTML) from the results",
+        description="Render leaderboards/<family>/: the raw run records, LEADERBOARD.md, PNG plots and index.html, "
+                    "with the submissions under leaderboards/submissions/.")
+    p.add_argument("--store", default=None, help="results store, JSON file or leaderboard folder (default: "
+                                                 "runs/results.sqlite if it exists, else --out's own records)")
+    p.add_argument("--out", type=Path, default=Path("leaderboards"), help="output folder (default: leaderboards)")
+    p.add_argument("--family", nargs="+", default=None, help="render only these families")
+    p.add_argument("--replace", action="store_true",
+                   help="the store is the whole truth: drop records in --out that it does not have")
+    p.add_argument("--no-plots", action="store_true", help="no PNG plots")
+    p.add_argument("--no-html", action="store_true", help="no HTML pages")
+    p.set_defaults(handler=_leaderboard)
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from .bench.leaderboard import build_boards, load_records, load_submission_records
+    from .bench.plots import plot_adaptation, plot_aoi_vs_n, plot_scores
+
+    source = _default_source(args.store, Path("leaderboards"))
+    records = load_records(source)
+    if args.submissions is not None:
+        records += load_submission_records(args.submissions)
+    boards = build_boards(records)
+    if args.family:
+        boards = {f: b for f, b in boards.items() if f in set(args.family)}
+    if not boards:
+        raise ValueError(f"no records to plot in {source}")
+    kinds = {"scores": plot_scores, "adaptation": plot_adaptation, "aoi-vs-n": plot_aoi_vs_n}
+    for family, sections in boards.items():
+        for board in sections:
+            for kind in (args.kind if args.kind != ["all"] else list(kinds)):
+                if kind == "aoi-vs-n" and family != "density" and args.kind == ["all"]:
+                    continue
+                path = kinds[kind](board, args.out / family / f"{kind.replace('-', '_')}_{board.slug}.png")
+                print(path)
+    return 0
+
+
+def add_plot_command(subparsers: Any) -> None:
+    p = subparsers.add_parser("plot", help="draw the leaderboard's plots only",
+                              description="Draw the scores, adaptation-curve and AoI-vs-N plots of every family.")
+    p.add_argument("--store", default=None, help="results store, JSON file or leaderboard folder (default: "
+                                                 "runs/results.sqlite if it exists, else leaderboards/)")
+    p.add_argument("--submissions", type=Path, default=None, help="also plot the submissions in this folder")
+    p.add_argument("--out", type=Path, default=Path("plots"), help="output folder (default: plots)")
+    p.add_argument("--family", nargs="+", default=None, help="only these families")
+    p.add_argument("--kind", nargs="+", choices=("all", "scores", "adaptation", "aoi-vs-n"), default=["all"],
+                   help="which plots (default: all; aoi-vs-n for the density family)")
+    p.set_defaults(handler=_plot)
+
+
+def _render(args: argparse.Namespace) -> int:
+    from .bench.plots import render_episode
+
+    res = render_episode(args.agent, args.task, args.out, split=args.split, index=args.index, phase=args.phase,
+                         seed=args.seed, fps=args.fps, max_frames=args.max_frames, mp4=False if args.no_mp4 else None)
+    s = res.stats
+    print(f"J = {s['J']:.1f}, time-avg AoI {s['time_avg_aoi']:.1f} s, time-max AoI {s['time_max_aoi']:.1f} s, "
+          f"{s['moves']} moves ({s['out_of_area_moves']} out of the area)")
+    for path in (res.gif, res.mp4, res.png):
+        if path is not None:
+            print(path)
+    if res.mp4 is None and not args.no_mp4:
+        print("(no MP4: ffmpeg is not on the PATH)")
+    return 0
+
+
+def add_render_command(subparsers: Any) -> None:
+    p = subparsers.add_parser("render", help="run one episode of an agent and save a GIF and a trajectory PNG",
+                              description="Run one episode of AGENT on a task and write an animated GIF (and an MP4 "
+                                          "when ffmpeg is installed) and a PNG of the whole trajectory.")
+    p.add_argument("agent", metavar="AGENT", help="a registered name, path/file.py:Class, package.module:Class or "
+                                                  "an entry point")
+    p.add_argument("--task", required=True, metavar="ID", help="task id, e.g. uavbench/paper-v0")
+    p.add_argument("--split", choices=("train", "test"), default="test", help="which split (default: test)")
+    p.add_argument("--index", type=int, default=0, help="index within the split (default: 0)")
+    p.add_argument("--phase", choices=("before", "after"), default="after", help="layout (default: after the disaster)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the agent's randomness (default: 0)")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument("--fps", type=int, default=10, help="frames per second of the animation (default: 10)")
+    p.add_argument("--max-frames", type=int, default=100, help="at most this many frames (default: 100)")
+    p.add_argument("--no-mp4", action="store_true", help="no MP4 even if ffmpeg is installed")
+    p.set_defaults(handler=_render)
+
+
 #: Subcommand builders, in the order `uavbench --help` lists them.
-COMMANDS: list[Callable[[Any], None]] = [add_tasks_command]
+COMMANDS: list[Callable[[Any], None]] = [
+    add_tasks_command, add_run_command,
+    add_submit_command, add_verify_command, add_leaderboard_command, add_plot_command, add_render_command,
+]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -155,7 +155,7 @@ def test_batched_sim_step_before_reset():
     [
         (np.zeros((2, 3), dtype=np.int64), ValueError, r"shape.*\(2, 2\).*\(2, 3\)"),
         (np.full((2, 2), 1.5), TypeError, r"integers"),
-        (np.full((2, 2), np.nan), TypeError, r"integers"),
+        (np.full((2, 2), np.nan), ValueError, r"NaN.*integers"),
         (np.ones((2, 2), dtype=bool), TypeError, r"bool"),
         (np.array([[0, 0], [0, 5]]), ValueError, r"UAV 1 in env 1.*got 5"),
         (np.array([[-1, 0], [0, 0]]), ValueError, r"UAV 0 in env 0.*got -1"),

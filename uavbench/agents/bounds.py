@@ -37,6 +37,10 @@ __all__ = [
     "path_lower_bound",
     "path_from_lower_bound",
     "mst_edges",
+    "path_through_k_bounds",
+    "rank_bounds",
+    "PointwiseBounds",
+    "pointwise_bounds",
 ]
 
 _EPS = 1e-9
@@ -247,7 +251,7 @@ class BoundResult:
     time_max_aoi: float
     """Lower bound on (1/T) * integral of the maximum AoI over [0, T], s."""
     avg_aoi_floor: float
-    """Steady-state floor of the average AoI at any time once it exceeds all rank bounds, s."""
+    """Lower bound on the average AoI at any time t after the largest rank age (steady state), s."""
     max_aoi_floor: float
     """Floor of the maximum AoI at any time once every sensor has been read, s."""
     first_cover_s: float
@@ -262,49 +266,154 @@ class BoundResult:
     n_uavs: int
 
 
-def _nn_distances(d: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Distance from each node to its nearest other node."""
-    masked = d + np.diag(np.full(d.shape[0], np.inf))
-    return masked.min(axis=1)
+def _two_nearest(d: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Distances from each node to its nearest and its second-nearest other node (inf if none)."""
+    n = d.shape[0]
+    masked = d + np.diag(np.full(n, np.inf))
+    if n < 3:
+        return masked.min(axis=1), np.full(n, np.inf)
+    two = np.partition(masked, 1, axis=1)[:, :2]
+    return two[:, 0], two[:, 1]
 
 
-def rank_bounds(layout: Layout, params: SystemParams, n_uavs: int = 1) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def path_through_k_bounds(d: ArrayLike, path_all: float | None = None) -> NDArray[np.float64]:
+    """L[k-1] <= the length of any path through k distinct nodes, k = 1..n (nondecreasing).
+
+    Two bounds, the larger kept (docs/bounds.md, "rank bounds"):
+      * every path edge leaving a node is at least its nearest-neighbour distance nn1: the
+        edges of a path through k nodes are >= the 2nd..k-th smallest nn1;
+      * every interior node of a path has two path edges to two distinct nodes, together at
+        least nn1 + nn2 (nearest plus second nearest), an end node one: counting each edge at
+        both ends, length >= (sum of the k-2 smallest (nn1 + nn2) + the 2 smallest nn1) / 2.
+    `path_all`, a bound on the Hamiltonian path through all n nodes, raises the last entry.
+    """
+    dm = np.asarray(d, dtype=np.float64)
+    n = dm.shape[0]
+    out = np.zeros(n)
+    if n == 1:
+        return out
+    nn1, nn2 = _two_nearest(dm)
+    by_nn1 = np.sort(nn1)
+    out = np.concatenate([[0.0], np.cumsum(by_nn1[1:])])
+    if n >= 3:
+        half = np.concatenate([[0.0], np.cumsum(np.sort(nn1 + nn2))])     # half[j]: j smallest
+        k = np.arange(2, n + 1)
+        out[1:] = np.maximum(out[1:], 0.5 * (half[k - 2] + by_nn1[0] + by_nn1[1]))
+    if path_all is not None:
+        out[-1] = max(out[-1], float(path_all))
+    return np.maximum.accumulate(out)
+
+
+def rank_bounds(layout: Layout, params: SystemParams, n_uavs: int = 1,
+                path_all: float | None = None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """(weights, ages): the cell of AoI rank k holds at most weights[k] of the sensors (as a
-    fraction of N, descending) and its AoI is at least min(t, ages[k]) (ascending), s."""
+    fraction of N, descending) and its AoI is at least min(t, ages[k]) (ascending), s.
+
+    With K UAVs the cell of rank k is at least the ceil(k/K)-th most recent of one UAV.
+    `path_all` bounds the Hamiltonian path through all occupied cells (moves).
+    """
     occ = layout.occupied_cells
     g = occ.size
-    c = params.cells_per_side
     counts = np.sort(layout.cell_count[occ])[::-1].astype(np.float64)
     weights = counts / layout.n_sensors
-    if g == 1:
-        path = np.zeros(1)
-    else:
-        nn = np.sort(_nn_distances(distance_matrix(occ, c).astype(np.float64)))
-        # L_1 = 0, L_k = sum of the 2nd..k-th smallest nearest-neighbour distances
-        path = np.concatenate([[0.0], np.cumsum(nn[1:])])
+    path = path_through_k_bounds(distance_matrix(occ, params.cells_per_side), path_all)
     per_uav = np.arange(g) // n_uavs                   # rank k (0-based) -> j = floor(k / K)
     ages = params.move_time_s * path[per_uav]
     return weights, ages
 
 
-def _avg_lb(t: NDArray[np.float64], weights: NDArray[np.float64], ages: NDArray[np.float64]) -> NDArray[np.float64]:
-    """sum_k weights[k] * min(t, ages[k]) for an array of times (ages ascending)."""
-    prefix = np.concatenate([[0.0], np.cumsum(weights * ages)])
-    suffix = np.concatenate([np.cumsum(weights[::-1])[::-1], [0.0]])
-    idx = np.searchsorted(ages, t, side="right")
-    return prefix[idx] + t * suffix[idx]
+@dataclass(frozen=True)
+class PointwiseBounds:
+    """Bounds on the average and maximum AoI at any time t of any policy (docs/bounds.md).
+
+    avg_aoi(t) >= sum_k weights[k] * min(t, ages[k]);
+    max_aoi(t) == t before `first_cover`, and >= min(t, max_floor) from then on.
+    """
+
+    weights: NDArray[np.float64]
+    """(G,) sensor fraction of the cell of AoI rank k, descending."""
+    ages: NDArray[np.float64]
+    """(G,) lower bound on the AoI of the cell of rank k, ascending, s."""
+    first_cover: float
+    """No policy reads every sensor before this time, s."""
+    max_floor: float
+    """Once every sensor has been read, the maximum AoI is at least this, s."""
+
+    def avg(self, t: ArrayLike) -> NDArray[np.float64]:
+        """Lower bound on the average AoI at times `t` (array), s."""
+        t = np.asarray(t, dtype=np.float64)
+        prefix = np.concatenate([[0.0], np.cumsum(self.weights * self.ages)])
+        suffix = np.concatenate([np.cumsum(self.weights[::-1])[::-1], [0.0]])
+        idx = np.searchsorted(self.ages, t, side="right")
+        return prefix[idx] + t * suffix[idx]
+
+    def max(self, t: ArrayLike) -> NDArray[np.float64]:
+        """Lower bound on the maximum AoI at times `t` (array), s."""
+        t = np.asarray(t, dtype=np.float64)
+        return np.where(t < self.first_cover, t, np.minimum(t, self.max_floor))
+
+    def max_over(self, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Minimum of `max` over each interval [lo, hi] (it is nondecreasing on both sides of first_cover)."""
+        at_lo = self.max(lo)
+        after = np.minimum(np.maximum(lo, self.first_cover), self.max_floor)
+        return np.where(hi >= self.first_cover, np.minimum(at_lo, after), at_lo)
+
+    def time_avg(self, horizon: float) -> float:
+        """(1/T) * exact integral of `avg` over [0, T]."""
+        capped = np.minimum(self.ages, horizon)
+        return float((self.weights * (capped * horizon - capped**2 / 2.0)).sum()) / horizon
+
+    def time_max(self, horizon: float) -> float:
+        """(1/T) * integral over [0, T] of a minorant of `max` (exact when max_floor <= first_cover)."""
+        if self.first_cover >= horizon:
+            return horizon / 2.0
+        floor = min(self.max_floor, self.first_cover)
+        return (self.first_cover**2 / 2.0 + (horizon - self.first_cover) * floor) / horizon
 
 
-def _max_lb(t: NDArray[np.float64], first_cover: float, floor: float) -> NDArray[np.float64]:
-    """The maximum AoI is t before the first cover, and at least min(t, floor) after."""
-    return np.where(t < first_cover, t, np.minimum(t, floor))
+def _grid_tour_bound(d: NDArray[np.float64], upper_bound: float | None) -> int:
+    """1-tree bound on the closed tour of grid cells, rounded up to even (a closed walk on a
+    grid has as many moves up as down and left as right)."""
+    if d.shape[0] == 1:
+        return 2  # reading the one cell again means leaving it and coming back
+    lb = one_tree_bound(d, upper_bound=upper_bound)
+    return lb + (lb % 2)
 
 
-def _max_lb_interval(lo: NDArray[np.float64], hi: NDArray[np.float64], first_cover: float, floor: float) -> NDArray[np.float64]:
-    """Minimum of `_max_lb` over [lo, hi] (the function is nondecreasing on each side of first_cover)."""
-    at_lo = _max_lb(lo, first_cover, floor)
-    after = np.minimum(np.maximum(lo, first_cover), floor)
-    return np.where(hi >= first_cover, np.minimum(at_lo, after), at_lo)
+def _shave(x):
+    """x lowered by 1e-9 relative (never below 0), so a bound met exactly survives rounding."""
+    return np.maximum(np.asarray(x, dtype=np.float64) * (1.0 - 1e-9) - 1e-12, 0.0)
+
+
+def pointwise_bounds(layout: Layout, params: SystemParams, n_uavs: int = 1) -> tuple[PointwiseBounds, dict[str, int]]:
+    """The pointwise AoI bounds of `layout` for K UAVs, and the path bounds (moves) they use."""
+    k = int(n_uavs)
+    if k < 1:
+        raise ValueError(f"n_uavs must be >= 1, got {n_uavs}")
+    tau = params.move_time_s
+    occ = layout.occupied_cells
+    c = params.cells_per_side
+    upload_total = float(layout.upload_time.sum())
+    d = distance_matrix(occ, c).astype(np.float64)
+    dh = distance_matrix(np.concatenate([[HANGAR_CELL], occ]), c).astype(np.float64)
+    path_lb = path_lower_bound(d)
+    if k == 1:
+        cover_moves = max(path_from_lower_bound(dh, start=0), path_lb)
+        floor_moves = path_lb
+    else:
+        # K paths from the hangar form a connected graph on {hangar} + G: >= its MST;
+        # K paths anywhere form a forest of <= K trees: >= the MST minus its K-1 longest edges.
+        cover_moves = mst_edges(dh)[0]
+        edges = np.sort(mst_edges(d)[2])
+        floor_moves = float(edges[: max(edges.size - (k - 1), 0)].sum())
+    weights, ages = rank_bounds(layout, params, k, float(path_lb) if k == 1 else None)
+    bounds = PointwiseBounds(  # every time shaved by 1e-9 relative: safe against rounding
+        weights=weights,
+        ages=_shave(ages),
+        first_cover=float(_shave((tau * cover_moves + upload_total) / k)),
+        max_floor=float(_shave((tau * floor_moves + upload_total) / k)),
+    )
+    return bounds, {"path": int(path_lb), "cover": int(round(cover_moves)), "floor": int(round(floor_moves))}
 
 
 def objective_lower_bound(
@@ -316,44 +425,22 @@ def objective_lower_bound(
 ) -> BoundResult:
     """Lower bounds on J and on the time-averaged AoI of `layout` for any policy of K UAVs.
 
-    `tour_upper_bound` (moves of a known tour, e.g. the `tour` agent's) only speeds up the
-    subgradient search of the tour bound. See docs/bounds.md for every step of the argument.
+    `tour_upper_bound` (moves of a known tour, e.g. the `tour` agent's) only steers the
+    subgradient search of the tour bound. docs/bounds.md gives every step of the argument.
     """
     params = SystemParams() if params is None else params
     lay = layout if isinstance(layout, Layout) else compile_layout(layout, params)
     k = int(n_uavs)
-    if k < 1:
-        raise ValueError(f"n_uavs must be >= 1, got {n_uavs}")
-    tau = params.move_time_s
-    horizon = params.horizon_s
-    occ = lay.occupied_cells
-    c = params.cells_per_side
+    pw, moves = pointwise_bounds(lay, params, k)
+    tau, horizon = params.move_time_s, params.horizon_s
+    d = distance_matrix(lay.occupied_cells, params.cells_per_side).astype(np.float64)
+    tour_lb = _grid_tour_bound(d, tour_upper_bound)
     upload_total = float(lay.upload_time.sum())
-    hover_max = float(lay.cell_hover.max())
-    d = distance_matrix(occ, c).astype(np.float64)
-    hangar_nodes = np.concatenate([[HANGAR_CELL], occ])
-    dh = distance_matrix(hangar_nodes, c).astype(np.float64)
 
-    tour_lb = one_tree_bound(d, upper_bound=tour_upper_bound)
-    path_lb = path_lower_bound(d)
-    if k == 1:
-        path_from_lb = max(path_from_lower_bound(dh, start=0), path_lb)
-        cover_moves, floor_moves = float(path_from_lb), float(path_lb)
-    else:
-        # K paths from the hangar form a connected graph on {hangar} + G: >= its MST;
-        # K paths anywhere form a spanning forest of <= K trees: >= MST minus its K-1 longest edges.
-        mst_h, _, _ = mst_edges(dh)
-        _, _, edges = mst_edges(d)
-        forest = float(np.sort(edges)[: max(edges.size - (k - 1), 0)].sum())
-        cover_moves, floor_moves = mst_h, forest
-    first_cover = (tau * cover_moves + upload_total) / k
-    max_floor = (tau * floor_moves + upload_total) / k
-    weights, ages = rank_bounds(lay, params, k)
-
-    # J: the average of f(t_z) over the m epochs with t_z <= T, minimised over every m and
+    # J: the mean of f(t_z) over the m epochs with t_z <= T, minimised over every m and
     # every placement of the epochs that the move durations allow.
     w1, w2 = params.weight_avg_aoi, params.weight_max_aoi
-    step_max = tau + hover_max
+    step_max = tau + float(lay.cell_hover.max())
     m_min = int(math.floor(horizon / step_max - _EPS))
     m_max = k * int(math.floor(horizon / tau + _EPS))
     best = 0.0 if m_min <= 0 else np.inf
@@ -362,27 +449,18 @@ def objective_lower_bound(
         lo = np.maximum(tau * np.ceil(z / k - _EPS), horizon - (m + 1 - z) * step_max) - _EPS
         hi = np.minimum(z * step_max, horizon - (m - z) * tau if k == 1 else horizon) + _EPS
         lo = np.maximum(np.minimum(lo, hi), 0.0)
-        f = w1 * _avg_lb(lo, weights, ages) + w2 * _max_lb_interval(lo, hi, first_cover, max_floor)
+        f = w1 * pw.avg(lo) + w2 * pw.max_over(lo, hi)
         best = min(best, float(f.mean()))
-
-    # Exact integrals of the pointwise bounds over [0, T].
-    capped = np.minimum(ages, horizon)
-    time_avg = float((weights * (capped * horizon - capped**2 / 2.0)).sum()) / horizon
-    if first_cover >= horizon:
-        time_max = horizon / 2.0
-    else:
-        fl = min(max_floor, first_cover)
-        time_max = (first_cover**2 / 2.0 + (horizon - first_cover) * fl) / horizon
     return BoundResult(
         objective=float(best),
-        time_avg_aoi=time_avg,
-        time_max_aoi=time_max,
-        avg_aoi_floor=float((weights * ages).sum()),
-        max_aoi_floor=max_floor,
-        first_cover_s=first_cover,
-        path_moves_lb=int(path_lb),
+        time_avg_aoi=pw.time_avg(horizon),
+        time_max_aoi=pw.time_max(horizon),
+        avg_aoi_floor=float((pw.weights * pw.ages).sum()),
+        max_aoi_floor=pw.max_floor,
+        first_cover_s=pw.first_cover,
+        path_moves_lb=moves["path"],
         tour_moves_lb=int(tour_lb),
         tour_time_lb=tau * tour_lb + upload_total,
-        n_occupied=int(occ.size),
+        n_occupied=int(lay.occupied_cells.size),
         n_uavs=k,
     )

@@ -179,10 +179,10 @@ class BatchedSim:
         if a.shape != (self.n_envs, self.n_uavs):
             raise ValueError(f"actions must have shape (B, K) = {(self.n_envs, self.n_uavs)}, got {a.shape}")
         if a.dtype.kind not in "iu":
-            if a.dtype.kind == "f" and np.all(np.isfinite(a)) and np.all(a == np.round(a)):
-                pass
-            else:
-                raise TypeError(f"actions must be integers in 0..3, got dtype {a.dtype}")
+            if a.dtype.kind == "f" and np.isnan(a).any():
+                b, k = np.argwhere(np.isnan(a))[0]
+                raise ValueError(f"action of UAV {k} in env {b} is NaN; actions must be integers in 0..3")
+            raise TypeError(f"actions must be integers in 0..3 (an integer array), got dtype {a.dtype}")
         a = a.astype(np.int64, copy=False)
         bad = self.ready & ((a < 0) | (a > 3))
         if bad.any():

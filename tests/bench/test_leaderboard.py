@@ -1,0 +1,220 @@
+"""The leaderboard: LEADERBOARD.md sorted by J with CIs, raw records, plots, the HTML page (in
+headless Chromium when it is installed), the `leaderboard`, `plot` and `render` commands."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from uavbench.bench.html import selftest_verdict
+from uavbench.bench.leaderboard import PRIVILEGED_LABEL, build_boards, load_records, render_leaderboard
+from uavbench.bench.records import RunRecord
+from uavbench.cli import main
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+# (agent, privileged, J of each (index, seed)); the random agent's J is the normalisation floor
+AGENTS = {
+    "tour": (True, [5000.0, 5200.0, 5100.0, 5300.0]),
+    "greedy-max-aoi": (True, [6000.0, 6400.0, 6100.0, 6300.0]),
+    "learner": (False, [7000.0, 9000.0, 8000.0, 7500.0]),
+    "random": (False, [16000.0, 16500.0, 16200.0, 16100.0]),
+}
+BOUND = 4000.0
+
+
+def record(agent: str, task_id: str, index: int, seed: int, j: float | None, *, privileged: bool = False,
+           status: str = "ok", reason: str = "", n_sensors: int = 120) -> dict:
+    """A complete RunRecord as a dict (validated by RunRecord.from_dict)."""
+    family, variant = task_id.removeprefix("uavbench/").removesuffix("-v0").partition("-")[::2]
+    if not variant:
+        family, variant = task_id.removeprefix("uavbench/").removesuffix("-v0"), "v0"
+    j_random = 16000.0
+    metrics = {k: None for k in ("J", "time_avg_aoi", "time_max_aoi", "moves", "oob_moves", "zero_shot_J",
+                                 "adapt_auc", "gap", "normalized")}
+    metrics.update(J_bound=BOUND, J_random=j_random)
+    curve: list[list[float]] = []
+    if status == "ok" and j is not None:
+        zero = j * 1.2 if agent == "learner" else j
+        curve = [[0, zero], [750, (zero + j) / 2], [1500, j]]
+        metrics.update(J=j, time_avg_aoi=j / 25.0 * (n_sensors / 120) ** 0.5, time_max_aoi=j / 12.0, moves=690.0,
+                       oob_moves=0.0, zero_shot_J=zero, adapt_auc=(zero + j) / 2, gap=(j - BOUND) / BOUND,
+                       normalized=(j_random - j) / (j_random - BOUND))
+    run_id = hashlib.sha256(f"{agent}|{task_id}|{index}|{seed}".encode()).hexdigest()[:16]
+    rec = {
+        "protocol": "uavbench-protocol-v0", "run_id": run_id, "agent": agent, "agent_ref": agent,
+        "privileged": privileged, "task_id": task_id, "family": family, "variant": variant, "split": "test",
+        "index": index, "seed": seed, "tier": "smoke", "status": status, "reason": reason, "metrics": metrics,
+        "curve": curve, "curve_steps_used": [0, 0, 0] if curve else [], "episodes": [],
+        "versions": {"uavbench": "0.1.0", "numpy": "2"}, "git_commit": "abc123", "config_hash": run_id * 4,
+        "manifest_hash": "m" * 64, "wall_s": 1.0, "pretrain_steps_used": 0, "adapt_steps_used": 0,
+        "created_at": "2025-01-01T00:00:00+00:00",
+    }
+    return RunRecord.from_dict(rec).to_dict()
+
+
+def paper_records() -> list[dict]:
+    out = []
+    for agent, (priv, js) in AGENTS.items():
+        for k, j in enumerate(js):
+            out.append(record(agent, "uavbench/paper-v0", k // 2, k % 2, j, privileged=priv))
+    out.append(record("learner", "uavbench/paper-v0", 2, 0, None, status="failed",
+                      reason="evaluation (zero-shot): RuntimeError: boom"))
+    return out
+
+
+def density_records() -> list[dict]:
+    out = []
+    for n in (40, 80):
+        for agent, (priv, js) in AGENTS.items():
+            for k, j in enumerate(js[:2]):
+                out.append(record(agent, f"uavbench/density-n{n}-v0", k, 0, j * n / 60, privileged=priv, n_sensors=n))
+    return out
+
+
+def write_submission(root: Path, name: str, js: list[float]) -> None:
+    folder = root / "submissions" / name
+    folder.mkdir(parents=True)
+    results = [dict(record("learner", "uavbench/paper-v0", k // 2, k % 2, j), agent_ref="../agent/x.py:X")
+               for k, j in enumerate(js)]
+    (folder / "metadata.json").write_text(json.dumps({"name": name, "status": "accepted", "results": results}))
+
+
+def table_rows(md: str, section: int = 0) -> list[list[str]]:
+    """The cells of the main table of one section of a LEADERBOARD.md."""
+    block = md.split("\n## ")[1 + section]
+    lines = [ln for ln in block.splitlines() if ln.startswith("| ") and not ln.startswith("| #")]
+    rows = []
+    for ln in lines:
+        cells = [c.strip() for c in ln.strip("|").split(" | ")]
+        if cells[0].isdigit():
+            rows.append(cells)
+        else:
+            break
+    return rows
+
+
+@pytest.fixture
+def board_dir(tmp_path):
+    out = tmp_path / "leaderboards"
+    write_submission(out, "my-sub", [5500.0, 5600.0, 5550.0, 5650.0])
+    paths = render_leaderboard(paper_records() + density_records(), out)
+    return out, paths
+
+
+def test_markdown_sorted_by_j_with_cis(board_dir):
+    out, paths = board_dir
+    md = (out / "paper" / "LEADERBOARD.md").read_text()
+    rows = table_rows(md)
+    assert [r[1] for r in rows] == ["tour", "my-sub (submission)", "greedy-max-aoi", "learner", "random"]
+    means = []
+    for r in rows:
+        m = re.fullmatch(r"([\d.]+) \[([\d.]+), ([\d.]+)\]", r[3])
+        assert m, r[3]
+        value, low, high = map(float, m.groups())
+        assert low <= value <= high
+        means.append(value)
+    assert means == sorted(means)
+    assert means[0] == pytest.approx(sum(AGENTS["tour"][1]) / 4)  # mean over tasks of the per-task means
+    tour, sub, greedy, learner, rnd = rows
+    assert tour[2] == greedy[2] == PRIVILEGED_LABEL and learner[2] == rnd[2] == sub[2] == "no"
+    assert tour[11] == "(best reference)"  # P(improvement) over the best reference (tour)
+    assert rnd[11].startswith("0.00") and sub[11].startswith("0.00")
+    assert learner[12:] == ["5", "1"]  # 5 runs, 1 failure
+    assert "learner: failed: uavbench/paper-v0 test[2] seed 0: evaluation (zero-shot): RuntimeError: boom" in md
+    assert "uavbench run --agents greedy-max-aoi learner random tour --tasks uavbench/paper-v0 --tier smoke" in md
+    assert "uavbench verify leaderboards/submissions/my-sub" in md
+    assert float(learner[7]) > float(learner[3].split()[0])  # zero-shot J above the adapted J
+
+
+def test_raw_records_plots_and_pages(board_dir):
+    out, paths = board_dir
+    for rec in paper_records():
+        saved = json.loads((out / "paper" / f"{rec['run_id']}.json").read_text())
+        assert saved == rec and saved["versions"] and saved["manifest_hash"] and saved["tier"] == "smoke"
+    assert not list((out / "paper").glob("*.json"))[0].name.startswith("my-sub")  # submissions stay in their folder
+    for name in ("scores_smoke.png", "adaptation_smoke.png"):
+        assert (out / "paper" / name).read_bytes()[:8] == PNG_MAGIC
+    assert (out / "density" / "aoi_vs_n_smoke.png").read_bytes()[:8] == PNG_MAGIC
+    assert not (out / "paper" / "aoi_vs_n_smoke.png").exists()
+    density = (out / "density" / "LEADERBOARD.md").read_text()
+    assert "### Per variant" in density and "`uavbench/density-n40-v0`" in density
+    page = (out / "paper" / "index.html").read_text()
+    assert 'src="scores_smoke.png"' in page and 'src="adaptation_smoke.png"' in page
+    assert not re.search(r"""(src|href)=["']?(https?:)?//""", page)  # nothing from the network
+    assert page.count('<tr class="reference">') == 4 and page.count('<tr class="submission">') == 1
+    assert (out / "index.html").exists() and "paper/index.html" in (out / "index.html").read_text()
+    assert set(paths) >= {out / "paper" / "LEADERBOARD.md", out / "paper" / "index.html", out / "README.md"}
+
+
+def test_keep_existing_and_replace(tmp_path):
+    out = tmp_path / "lb"
+    recs = paper_records()
+    render_leaderboard(recs, out)
+    render_leaderboard(recs[:4], out)  # keep_existing: the other records stay
+    assert len(load_records(out)) == len(recs)
+    render_leaderboard(recs[:4], out, keep_existing=False)  # the source is the whole truth
+    assert sorted(r["run_id"] for r in load_records(out)) == sorted(r["run_id"] for r in recs[:4])
+    boards = build_boards(load_records(out))
+    assert [row.agent for row in boards["paper"][0].rows] == ["tour"]
+
+
+def _chromium() -> str | None:
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        if shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+@pytest.mark.skipif(_chromium() is None, reason="chromium is not installed (apt-get install chromium)")
+def test_html_in_headless_chromium(board_dir, tmp_path):
+    out, _ = board_dir
+    page = (out / "paper" / "index.html").resolve()
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+             "--disable-component-update", "--disable-sync", "--no-first-run", f"--user-data-dir={tmp_path / 'chrome'}"]
+    shot = tmp_path / "page.png"
+    subprocess.run([_chromium(), *flags, "--window-size=1400,1800", f"--screenshot={shot}", page.as_uri()],
+                   check=True, capture_output=True, timeout=90)
+    assert shot.read_bytes()[:8] == PNG_MAGIC and shot.stat().st_size > 20_000
+    dom = subprocess.run([_chromium(), *flags, "--dump-dom", page.as_uri() + "#selftest"],
+                         check=True, capture_output=True, text=True, timeout=90).stdout
+    verdict = selftest_verdict(dom)
+    assert verdict is not None, dom[-2000:]
+    assert verdict["ok"], verdict
+    assert verdict["rows"] == [5] and verdict["checks"][0]["click_descending"]
+    assert 'data-status="pass"' in dom and dom.count("<tr class=") == 5
+    plain = subprocess.run([_chromium(), *flags, "--dump-dom", page.as_uri()],
+                           check=True, capture_output=True, text=True, timeout=90).stdout
+    assert selftest_verdict(plain) is None  # the hook only runs on #selftest
+
+
+def test_leaderboard_and_plot_commands(tmp_path, capsys):
+    src = tmp_path / "runs.json"
+    src.write_text(json.dumps(paper_records() + density_records()))
+    out = tmp_path / "lb"
+    assert main(["leaderboard", "--store", str(src), "--out", str(out), "--no-html"]) == 0
+    assert (out / "paper" / "LEADERBOARD.md").exists() and not (out / "paper" / "index.html").exists()
+    plots = tmp_path / "plots"
+    assert main(["plot", "--store", str(src), "--out", str(plots), "--family", "density"]) == 0
+    assert sorted(p.name for p in (plots / "density").iterdir()) == [
+        "adaptation_smoke.png", "aoi_vs_n_smoke.png", "scores_smoke.png"]
+    assert "aoi_vs_n_smoke.png" in capsys.readouterr().out
+
+
+def test_render_command_writes_gif_and_png(tmp_path, capsys):
+    from PIL import Image
+
+    out = tmp_path / "render"
+    assert main(["render", "random", "--task", "uavbench/grid-10x10-v0", "--out", str(out), "--max-frames", "4",
+                 "--no-mp4"]) == 0
+    gif, = out.glob("*.gif")
+    png, = out.glob("*.png")
+    with Image.open(gif) as im:
+        assert im.n_frames >= 3
+    assert png.read_bytes()[:8] == PNG_MAGIC
+    assert "J = " in capsys.readouterr().out

@@ -1,0 +1,34 @@
+"""Agents: the `Agent` interface, the registry, `evaluate`, the non-learning references, bounds.
+
+    >>> import uavbench.agents as ua
+    >>> ua.list_agents()
+    ['greedy-max-aoi', 'random', 'tour']
+    >>> res = ua.evaluate(ua.make_agent("greedy-max-aoi"), "uavbench/paper-v0", index=0, episodes=1)
+
+docs/agents.md documents the interface and the references; docs/bounds.md the lower bounds.
+"""
+
+from .base import Agent, AgentContext, NotPrivilegedError, WorldView
+from .bounds import BoundResult, objective_lower_bound
+from .evaluate import METRICS, EvalResult, evaluate, task_bound
+from .greedy import GreedyMaxAoIAgent
+from .random_agent import RandomAgent
+from .registry import AgentSpec, agent_spec, list_agents, make_agent, register_agent
+from .tour import TourAgent
+
+__all__ = [
+    "Agent", "AgentContext", "WorldView", "NotPrivilegedError",
+    "register_agent", "list_agents", "make_agent", "agent_spec", "AgentSpec",
+    "evaluate", "EvalResult", "METRICS", "task_bound",
+    "objective_lower_bound", "BoundResult",
+    "RandomAgent", "GreedyMaxAoIAgent", "TourAgent",
+]
+
+
+def _register_references() -> None:
+    for cls in (RandomAgent, GreedyMaxAoIAgent, TourAgent):
+        if cls.name not in list_agents():
+            register_agent(cls.name, cls)
+
+
+_register_references()

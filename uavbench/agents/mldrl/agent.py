@@ -1,0 +1,220 @@
+"""`mldrl`: the paper's meta-learning DRL agent behind the `Agent` interface.
+
+    agent = MLDRLAgent(tier="quick")                       # or MLDRLAgent(MLDRLConfig(...)), or I=..., W=...
+    agent.pretrain(train_tasks, None, budget_steps=40_000) # meta-training on the tasks' layouts
+    curve = agent.adapt(test_task, budget_steps=8_000)     # adaptation from the meta-parameters
+    actions = agent.act(obs)                               # (B, obs_dim) -> (B,), or (B, 1, obs_dim) -> (B, 1)
+    agent.save("ckpt/"); agent2 = MLDRLAgent.load("ckpt/")
+
+Learned, not privileged: it sees the paper observation only. It builds its own vector envs from
+the tasks it is handed (one env for all I x W trajectories of a meta-iteration), so
+`env_factory` is not used; budgets are enforced inside and never exceeded. Single-UAV (K = 1).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from typing import Any, Callable, Sequence
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+
+from ..base import Agent, AgentContext
+from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from .config import MLDRLConfig
+from .network import Params, mlp_dense
+from .trainer import MLDRLTrainer
+
+__all__ = ["MLDRLAgent"]
+
+
+def _obs_dim(layout: NDArray[np.float64], params) -> int:
+    return int(len(layout) + 2 * params.n_cells + 1)
+
+
+class MLDRLAgent(Agent):
+    """MLDRL (Xiao et al.): a MAML-TRPO meta-learned MLP policy, adapted to a new task by policy gradient.
+
+    Args:
+      config: an `MLDRLConfig` (or a dict of its fields); default: the preset of `tier`, else Table I.
+      tier: name of a budget tier whose preset (`MLDRLConfig.for_tier`) is the base configuration.
+      param_overrides: `SystemParams` fields overridden in every task it trains or adapts on
+        (e.g. {"horizon_s": 60.0} for quick experiments; empty for the benchmark).
+      **hyper: `MLDRLConfig` fields overriding the base configuration.
+    """
+
+    name = "mldrl"
+    privileged = False
+    obs_mode = "paper"
+
+    def __init__(self, config: MLDRLConfig | dict | None = None, *, tier: str | None = None,
+                 param_overrides: dict[str, float] | None = None, **hyper: Any) -> None:
+        if isinstance(config, dict):
+            config = MLDRLConfig.from_dict(config)
+        if config is not None and not isinstance(config, MLDRLConfig):
+            raise TypeError(f"config must be an MLDRLConfig, a dict or None, got {type(config).__name__}")
+        base = config if config is not None else (MLDRLConfig.for_tier(tier) if tier else MLDRLConfig())
+        fields = {f.name for f in dataclasses.fields(MLDRLConfig)}
+        unknown = sorted(set(hyper) - fields)
+        if unknown:
+            raise TypeError(f"unknown MLDRL hyperparameter(s) {unknown}; accepted: {sorted(fields)}")
+        self.config = base.replace(**hyper) if hyper else base
+        self.param_overrides = dict(param_overrides or {})
+        self.trainer: MLDRLTrainer | None = None
+        self._policy: Params | None = None
+        self._rng = np.random.default_rng(self.config.seed)
+        self.learning_curve: list[dict[str, Any]] = []
+        """The curve of the last `adapt` (one dict per adaptation batch, see trainer.CurvePoint)."""
+        self.history: list[dict[str, Any]] = []
+        """One dict per meta-iteration of `pretrain` (trainer.IterationLog)."""
+
+    def __repr__(self) -> str:
+        return f"MLDRLAgent(I={self.config.I}, W={self.config.W}, hidden={self.config.hidden}, seed={self.config.seed})"
+
+    # ------------------------------------------------------------------ helpers
+    def _params(self, task) -> Any:
+        return task.params.with_overrides(self.param_overrides) if self.param_overrides else task.params
+
+    def _ensure_trainer(self, obs_dim: int, params) -> MLDRLTrainer:
+        if self.trainer is None:
+            self.trainer = MLDRLTrainer(self.config, obs_dim, params)
+        elif self.trainer.obs_dim != obs_dim:
+            raise ValueError(f"this agent was built for observations of length {self.trainer.obs_dim}, got "
+                             f"{obs_dim} (another number of sensors or grid?)")
+        return self.trainer
+
+    # ------------------------------------------------------------------ Agent interface
+    def pretrain(self, train_tasks: Sequence[Any], env_factory: Callable[..., Any] | int | None = None,
+                 budget_steps: int | None = None) -> list[dict[str, Any]]:
+        """Meta-train on the train tasks' layouts (`config.pretrain_phases`) within `budget_steps` env steps.
+
+        `env_factory` is accepted for the interface and unused (one vector env of I x W copies
+        is built per meta-iteration); `pretrain(tasks, budget)` also works. Returns the history.
+        """
+        if budget_steps is None and isinstance(env_factory, (int, np.integer)) and not isinstance(env_factory, bool):
+            env_factory, budget_steps = None, int(env_factory)
+        if budget_steps is None:
+            raise TypeError("pretrain needs budget_steps (env steps)")
+        tasks = list(train_tasks)
+        if not tasks:
+            raise ValueError("pretrain needs at least one train task")
+        params = self._params(tasks[0])
+        for t in tasks[1:]:
+            if self._params(t) != params:
+                raise ValueError("all train tasks must share their SystemParams (one family variant)")
+        layouts = [np.asarray(t.layout(phase), dtype=np.float64) for t in tasks for phase in self.config.pretrain_phases]
+        trainer = self._ensure_trainer(_obs_dim(layouts[0], params), params)
+        trainer.env_params = params
+        trainer.pretrain(layouts, int(budget_steps))
+        self.history = [dataclasses.asdict(log) for log in trainer.history]
+        self._policy = trainer.theta
+        return self.history
+
+    def adapt(self, env: Any, budget_steps: int) -> list[dict[str, Any]]:
+        """Adapt from the meta-parameters to a new task within `budget_steps` env steps; returns the curve.
+
+        `env` is a `uavbench.tasks.Task` (its post-disaster layout, `config.adapt_batch` copies) or
+        an `AoIVectorEnv` (all its copies form each batch). Without pretrain/load it adapts from a
+        random initialisation (plain policy gradient).
+        """
+        from ...envs import AoIVectorEnv
+
+        if isinstance(env, AoIVectorEnv):
+            vec = env
+        elif hasattr(env, "after") and hasattr(env, "params"):
+            params = self._params(env)
+            vec = AoIVectorEnv(self.config.adapt_batch, layouts=[env.after] * self.config.adapt_batch, params=params,
+                               autoreset_mode="same_step")
+        else:
+            raise TypeError(f"adapt takes a uavbench Task or an AoIVectorEnv, got {type(env).__name__}")
+        obs_dim = int(vec.single_observation_space.shape[0])
+        trainer = self._ensure_trainer(obs_dim, vec.params)
+        theta, curve = trainer.adapt(vec, int(budget_steps))
+        self._policy = theta
+        self.learning_curve = [c.to_dict() for c in curve]
+        return self.learning_curve
+
+    def reset(self, context: AgentContext) -> None:
+        return None
+
+    def act(self, obs: NDArray[np.float32], context: AgentContext | None = None) -> NDArray[np.int64]:
+        """Actions for (B, obs_dim) -> (B,) or (B, 1, obs_dim) -> (B, 1) observations (greedy or sampled)."""
+        if self._policy is None:
+            raise RuntimeError("MLDRLAgent has no policy yet: call pretrain, adapt or MLDRLAgent.load first")
+        x = np.asarray(obs, dtype=np.float32)
+        squeeze = x.ndim == 2
+        if x.ndim == 3:
+            if x.shape[1] != 1:
+                raise ValueError(f"MLDRL is a single-UAV agent: got observations of {x.shape[1]} UAVs")
+            x = x[:, 0]
+        elif x.ndim != 2:
+            raise ValueError(f"observations must have shape (B, obs_dim) or (B, 1, obs_dim), got {x.shape}")
+        if x.shape[1] != self.trainer.obs_dim:
+            raise ValueError(f"observations of length {x.shape[1]}, the policy expects {self.trainer.obs_dim}")
+        tr = self.trainer
+        with torch.no_grad():
+            logits = mlp_dense(self._policy, torch.from_numpy(x).to(tr.device, tr.dtype)).double().cpu().numpy()
+        if self.config.act_mode == "greedy":
+            a = logits.argmax(-1)
+        else:
+            rng = context.rng if context is not None else self._rng
+            gumbel = -np.log(-np.log(np.clip(rng.random(logits.shape), 1e-300, 1.0)))
+            a = (logits + gumbel).argmax(-1)
+        a = a.astype(np.int64)
+        return a if squeeze else a[:, None]
+
+    # ------------------------------------------------------------------ checkpoints
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the agent (config, meta-parameters, current policy, value function) to the directory `path`."""
+        if self.trainer is None:
+            raise RuntimeError("nothing to save: call pretrain or adapt first")
+        tr = self.trainer
+        tensors = {f"meta/{k}": v for k, v in tr.theta.items()}
+        tensors.update({f"policy/{k}": v for k, v in (self._policy or tr.theta).items()})
+        tensors.update({f"value/{k}": v for k, v in tr.value.state().items()})
+        meta = {"config": self.config.to_dict(), "obs_dim": tr.obs_dim, "system_params": tr.env_params.to_dict(),
+                "param_overrides": self.param_overrides, "history": self.history,
+                "learning_curve": self.learning_curve, "total_env_steps": tr.total_steps}
+        save_checkpoint(path, meta, tensors)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, **changes: Any) -> "MLDRLAgent":
+        """A new agent from a checkpoint directory (a CheckpointError if it is not a valid one).
+
+        `changes` may override run-time settings of the config (e.g. act_mode, device, seed).
+        """
+        from ...core.params import SystemParams
+
+        meta, tensors = load_checkpoint(path)
+        try:
+            config = MLDRLConfig.from_dict(meta["config"]).replace(**changes)
+            params = SystemParams(**meta["system_params"])
+            obs_dim = int(meta["obs_dim"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CheckpointError(f"{path}: invalid configuration in the checkpoint: {exc}") from None
+        agent = cls(config, param_overrides=meta.get("param_overrides") or {})
+        trainer = agent._ensure_trainer(obs_dim, params)
+        groups: dict[str, Params] = {}
+        expected = {"meta": trainer.theta, "policy": trainer.theta, "value": trainer.value.state()}
+        for group, like in expected.items():
+            out = {}
+            for k, ref in like.items():
+                t = tensors.get(f"{group}/{k}")
+                if t is None:
+                    raise CheckpointError(f"{path}: tensor {group}/{k} is missing")
+                if tuple(t.shape) != tuple(ref.shape):
+                    raise CheckpointError(f"{path}: tensor {group}/{k} has shape {tuple(t.shape)}, expected {tuple(ref.shape)}")
+                out[k] = t.to(device=trainer.device, dtype=trainer.dtype)
+            groups[group] = out
+        extra = sorted(set(tensors) - {f"{g}/{k}" for g, like in expected.items() for k in like})
+        if extra:
+            raise CheckpointError(f"{path}: unexpected tensors {extra[:5]}")
+        trainer.theta = groups["meta"]
+        trainer.value.load_state(groups["value"])
+        trainer.total_steps = int(meta.get("total_env_steps", 0))
+        agent._policy = groups["policy"]
+        agent.history = list(meta.get("history") or [])
+        agent.learning_curve = list(meta.get("learning_curve") or [])
+        return agent

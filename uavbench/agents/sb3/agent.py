@@ -1,0 +1,458 @@
+"""The SB3 baselines as uavbench agents: TLPPO/TLA2C/TLDQN and their controls (fleet PPO: shared.py).
+
+    >>> from uavbench.agents.sb3 import SB3Agent
+    >>> from uavbench import make_task
+    >>> agent = SB3Agent(algo="ppo", transfer=True, tier="smoke")
+    >>> agent.pretrain([make_task("uavbench/density-n40-v0", "train", i) for i in range(8)], budget_steps=3000)
+    >>> curve = agent.adapt(make_task("uavbench/density-n40-v0", "test", 0), budget_steps=1500)
+    >>> actions = agent.act(obs)          # (B, obs_dim) -> (B,), or (B, 1, obs_dim) -> (B, 1)
+
+Transfer (`transfer=True`, the paper's TL* baselines): `pretrain` trains on the *pre-disaster*
+layouts of the train tasks (the copies of one batched simulator hold different layouts and
+cycle through all of them), then every `adapt` starts from those pre-trained weights and
+trains on the test task's *post-disaster* layout. Control (`transfer=False`): `pretrain` does
+nothing, `adapt` trains from a fresh, seeded initialisation with the same adaptation
+hyperparameters and budget. docs/baselines.md documents every choice.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import warnings
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from numpy.typing import ArrayLike, NDArray
+from stable_baselines3 import A2C, DQN, PPO
+from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
+from stable_baselines3.dqn.policies import DQNPolicy
+
+from ...core.params import SystemParams
+from ...envs.vector import AoIVectorEnv
+from ...tasks.types import Task
+from ..base import Agent, AgentContext
+from .budget import (CurvePoint, CurveRecorder, StepsExploration, curve_steps, fit_rollout, train_off_policy,
+                     train_on_policy)
+from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from .config import ALGOS, SB3Config, load_config
+from .fleet import DropReadyFlag, ReadyMaskedPolicy
+from .vec_env import AoISB3VecEnv
+
+__all__ = ["SB3Agent", "resolve_target", "Evaluation"]
+
+Evaluation = tuple[float, float]
+"""(return, J) of one evaluation episode."""
+
+_CLASSES = {"ppo": PPO, "a2c": A2C, "dqn": DQN}
+_ACTIVATIONS = {"tanh": th.nn.Tanh, "relu": th.nn.ReLU}
+
+
+def resolve_target(target: Any) -> tuple[NDArray[np.float64], SystemParams, int, str | None]:
+    """(layout, params, K, task id) of what `adapt` is given: a `Task` (its post-disaster
+    layout) or any uavbench env (its scenario's layout: copy 0's for a multi-layout vector env)."""
+    if isinstance(target, Task):
+        return np.asarray(target.after), target.params, target.n_uavs, target.task_id
+    base = getattr(target, "unwrapped", target)
+    scenario = getattr(base, "scenario", None)
+    if scenario is None:
+        raise TypeError(f"adapt() needs a uavbench Task or a uavbench env (AoIEnv, AoIVectorEnv, parallel_env), "
+                        f"got {type(target).__name__}")
+    return np.asarray(scenario.positions), scenario.params, scenario.n_uavs, scenario.task_id
+
+
+class SB3Agent(Agent):
+    """A stable-baselines3 DQN, A2C or PPO agent, with or without transfer (see module doc).
+
+    Args:
+      algo: "ppo", "a2c" or "dqn".
+      transfer: True: pre-train on the train tasks, fine-tune on the test task (TL*);
+        False: the from-scratch control (pretrain is a no-op).
+      tier: budget tier whose hyperparameters to use ("smoke", "quick", "standard", "paper").
+      device: torch device ("cpu", "cuda", "cuda:1", ...); nothing assumes a GPU.
+      seed: seeds the network initialisation, SB3's sampling and exploration.
+      config: a shipped config name or a TOML path (default: the algorithm's own file).
+      overrides: hyperparameters replacing the file's in both phases (keys as in the file).
+      verbose: SB3 verbosity (0 silent).
+    """
+
+    name = "sb3"
+    privileged = False
+    obs_mode = "paper"
+    fleet = False
+
+    def __init__(self, *, algo: str = "ppo", transfer: bool = True, tier: str = "smoke", device: str = "cpu",
+                 seed: int = 0, config: str | None = None, overrides: dict[str, Any] | None = None,
+                 verbose: int = 0) -> None:
+        if algo not in ALGOS:
+            raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
+        if self.fleet and algo != "ppo":
+            raise ValueError(f"fleet (parameter-shared) training is implemented for PPO only, got algo={algo!r}")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seed must be an int >= 0, got {seed!r}")
+        try:
+            self.device = th.device(device)
+        except (RuntimeError, TypeError) as exc:
+            raise ValueError(f"device must be a torch device such as 'cpu' or 'cuda', got {device!r}: {exc}") from None
+        if self.device.type == "cuda" and not th.cuda.is_available():
+            raise ValueError(f"device {device!r} asked for, but CUDA is not available here: use device='cpu'")
+        self.algo = algo
+        self.transfer = bool(transfer)
+        self.tier = tier
+        self.seed = int(seed)
+        self.config_name = config if config is not None else ("ppo_shared" if self.fleet else algo)
+        self.overrides = dict(overrides or {})
+        self.verbose = int(verbose)
+        # Resolve both phases now so that a bad tier, file or key fails at construction.
+        self._configs = {phase: self._config(phase) for phase in ("pretrain", "adapt")}
+        if self._configs["adapt"].algo != algo:
+            raise ValueError(f"config {self.config_name!r} is for {self._configs['adapt'].algo!r}, not {algo!r}")
+        self.name = ("tl" if transfer else "") + algo + ("-shared" if self.fleet else "")
+        self._policy: BasePolicy | None = None
+        self._pretrained: dict[str, th.Tensor] | None = None
+        self._obs_dim: int | None = None
+        self._n_uavs: int | None = None
+        self._session: dict[str, Any] | None = None
+        self._resume: tuple[bytes, dict[str, th.Tensor]] | None = None
+        self._arch: tuple[tuple[int, ...], str] = (self._configs["adapt"].net_arch, self._configs["adapt"].activation)
+        self.curve: list[CurvePoint] = []
+        self.history: dict[str, Any] = {"pretrain_steps": 0, "pretrain_tasks": [], "adapt_steps": 0,
+                                        "adapt_task": None}
+
+    def __repr__(self) -> str:
+        return (f"{type(self).__name__}(algo={self.algo!r}, transfer={self.transfer}, tier={self.tier!r}, "
+                f"device={str(self.device)!r}, seed={self.seed})")
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> "SB3Agent":
+        """A copy with the policy and the pre-trained weights (the harness copies the pre-trained
+        agent once per test task). The copy has no adaptation session: adapting it to the task
+        it was copied in the middle of resumes from the current weights, with a fresh optimiser,
+        replay buffer and exploration schedule."""
+        new = type(self).__new__(type(self))
+        memo[id(self)] = new
+        skip = ("_policy", "_session", "_resume")
+        new.__dict__.update({k: copy.deepcopy(v, memo) for k, v in self.__dict__.items() if k not in skip})
+        new._session, new._resume, new._policy = None, self._resume, None
+        if self._policy is not None:
+            state = {k: v.detach().clone() for k, v in self._policy.state_dict().items()}
+            new._policy = new._standalone_policy(self._obs_dim, *self._arch)
+            new._policy.load_state_dict(state)
+            new._policy.set_training_mode(False)
+            if self._session is not None:
+                new._resume = (self._session["key"], {k: v.cpu() for k, v in state.items()})
+        return new
+
+    # ------------------------------------------------------------------ configuration
+    def _config(self, phase: str) -> SB3Config:
+        return load_config(self.config_name, tier=self.tier, phase=phase, transfer=self.transfer,
+                           overrides=self.overrides)
+
+    def _policy_kwargs(self, cfg: SB3Config) -> dict[str, Any]:
+        return {"net_arch": list(cfg.net_arch), "activation_fn": _ACTIVATIONS[cfg.activation]}
+
+    def _sb3_kwargs(self, cfg: SB3Config, n_uavs: int) -> dict[str, Any]:
+        return dict(cfg.sb3_kwargs)
+
+    # ------------------------------------------------------------------ envs (fleet overrides)
+    def _make_env(self, layouts: Sequence[ArrayLike], params: SystemParams, n_uavs: int, n_envs: int):
+        if n_uavs != 1:
+            raise ValueError(f"{self.name} drives one UAV; this task has K = {n_uavs}: use the parameter-shared "
+                             "fleet agents 'ppo-shared' / 'tlppo-shared' (uavbench.agents.sb3.SharedPPOAgent)")
+        return AoISB3VecEnv(layouts, params, n_envs=n_envs)
+
+    def _evaluator(self, layout: NDArray[np.float64], params: SystemParams, n_uavs: int) -> Callable[[], Evaluation]:
+        """One deterministic episode of the current policy on `layout`: (return, J)."""
+        env = AoIVectorEnv(1, sensor_positions=layout, params=params)
+
+        def evaluate() -> tuple[float, float]:
+            obs, _ = env.reset()
+            total = 0.0
+            while True:
+                obs, reward, terminated, _, info = env.step(self._predict(obs))
+                total += float(reward[0])
+                if terminated[0]:
+                    return total, float(info["episode"]["J"][0])
+
+        return evaluate
+
+    def _predict(self, obs: NDArray[np.float32]) -> NDArray[np.int64]:
+        actions, _ = self._policy.predict(obs, deterministic=True)
+        return np.asarray(actions, dtype=np.int64).reshape(len(obs))
+
+    # ------------------------------------------------------------------ models and policies
+    def _make_model(self, cfg: SB3Config, env: Any, budget: int, n_uavs: int):
+        """A fresh SB3 model on `env`, its rollout fitted to `budget` and DQN's epsilon in env steps."""
+        kwargs = self._sb3_kwargs(cfg, n_uavs)
+        policy: Any = ReadyMaskedPolicy if self.fleet else "MlpPolicy"
+        if self.algo in ("ppo", "a2c"):
+            kwargs["n_steps"] = max(1, fit_rollout(budget, env.max_decisions_per_step, self._n_steps(cfg)))
+            if self.algo == "ppo":
+                kwargs["batch_size"] = min(int(kwargs.get("batch_size", 64)), env.num_envs * kwargs["n_steps"])
+        else:
+            kwargs["buffer_size"] = max(1, min(int(kwargs.get("buffer_size", 1_000_000)), budget))
+        with warnings.catch_warnings():
+            # PPO warns when the rollout is not a multiple of the minibatch: the last one is smaller.
+            warnings.filterwarnings("ignore", message=".*mini-batch size.*")
+            warnings.filterwarnings("ignore", message=".*not a multiple of.*")
+            model = _CLASSES[self.algo](policy, env, seed=self.seed, device=self.device, verbose=self.verbose,
+                                        policy_kwargs=self._policy_kwargs(cfg), **kwargs)
+        if self.algo == "dqn":
+            steps = cfg.own.get("exploration_steps")
+            if steps is None:
+                steps = float(kwargs.get("exploration_fraction", 0.1)) * budget
+            model.exploration_schedule = StepsExploration(model, kwargs.get("exploration_initial_eps", 1.0),
+                                                          kwargs.get("exploration_final_eps", 0.05), int(steps))
+        return model
+
+    @staticmethod
+    def _n_steps(cfg: SB3Config) -> int:
+        return int(cfg.sb3_kwargs.get("n_steps", 2048))
+
+    def _train(self, model, env, budget: int, recorder: CurveRecorder | None, cfg: SB3Config):
+        if self.algo == "dqn":
+            return train_off_policy(model, env, budget, recorder)
+        return train_on_policy(model, env, budget, recorder, n_steps=self._n_steps(cfg))
+
+    def _standalone_policy(self, obs_dim: int, net_arch: Sequence[int], activation: str) -> BasePolicy:
+        """A policy of the trained architecture without a model or an env (for loading)."""
+        obs_space = spaces.Box(-np.inf, np.inf, shape=(obs_dim,), dtype=np.float32)
+        kwargs = {"net_arch": list(net_arch), "activation_fn": _ACTIVATIONS[activation]}
+        lr = lambda _: 0.0  # noqa: E731 - never trained through this policy's optimiser
+        if self.algo == "dqn":
+            policy = DQNPolicy(obs_space, spaces.Discrete(4), lr, **kwargs)
+        elif self.fleet:
+            policy = ReadyMaskedPolicy(obs_space, spaces.Discrete(4), lr, features_extractor_class=DropReadyFlag,
+                                       **kwargs)
+        else:
+            policy = ActorCriticPolicy(obs_space, spaces.Discrete(4), lr, **kwargs)
+        return policy.to(self.device)
+
+    def _load_weights(self, policy: BasePolicy, state: dict[str, th.Tensor], what: str) -> None:
+        try:
+            policy.load_state_dict(state, strict=True)
+        except RuntimeError as exc:
+            raise CheckpointError(f"{what} do not fit this {self.name} network: {exc}") from None
+
+    def _obs_dim_of(self, env: Any) -> int:
+        return int(env.observation_space.shape[0])
+
+    # ------------------------------------------------------------------ Agent interface
+    def pretrain(self, train_tasks: Sequence[Task], env_factory: Callable[..., Any] | None = None,
+                 budget_steps: int | None = None) -> dict[str, Any]:
+        """Train on the pre-disaster layouts of `train_tasks` within `budget_steps` env steps.
+
+        A no-op for the controls (`transfer=False`). `env_factory` is accepted for the `Agent`
+        interface and not used: the agent builds one batched simulator from the tasks' layouts
+        (the harness meters every simulator step, its own envs' or not; docs/baselines.md).
+        Returns a summary (steps used, training episodes, their mean return and J).
+        """
+        budget = _check_budget(budget_steps)
+        if not self.transfer:
+            return {"steps": 0, "episodes": 0, "skipped": "control agents get no pre-training"}
+        tasks = list(train_tasks)
+        if not tasks or not all(isinstance(t, Task) for t in tasks):
+            raise TypeError("train_tasks must be a non-empty sequence of uavbench Tasks (make_task(id, 'train', i))")
+        params, n_uavs = tasks[0].params, tasks[0].n_uavs
+        for t in tasks[1:]:
+            if t.params != params or t.n_uavs != n_uavs or t.n_sensors != tasks[0].n_sensors:
+                raise ValueError(f"train tasks must share N, K and the system parameters; {t!r} differs from "
+                                 f"{tasks[0]!r}")
+        cfg = self._configs["pretrain"]
+        env = self._make_env([t.before for t in tasks], params, n_uavs, cfg.n_envs)
+        model = self._make_model(cfg, env, budget, n_uavs)
+        callback = self._train(model, env, budget, None, cfg)
+        self._session, self._resume = None, None
+        self._policy, self._arch = model.policy, (cfg.net_arch, cfg.activation)
+        self._pretrained = {k: v.detach().cpu().clone() for k, v in model.policy.state_dict().items()}
+        self._obs_dim, self._n_uavs = self._obs_dim_of(env), n_uavs
+        env.close()
+        self.history.update(pretrain_steps=int(env.decisions),
+                            pretrain_tasks=sorted({f"{t.task_id}:{t.split}:{t.index}" for t in tasks}))
+        return _summary(env.decisions, callback.episodes)
+
+    def adapt(self, env: Any, budget_steps: int | None = None, *, curve_points: int | None = None) -> list[CurvePoint]:
+        """Train on a new task for at most `budget_steps` more env steps; return its learning curve.
+
+        `env` is a `Task` (its post-disaster layout is used) or a uavbench env of the task (its
+        layout; the harness's metered env included). The first call on a task starts an
+        adaptation *session*: transfer agents from the pre-trained weights (every new task
+        restarts from them, so one test task never leaks into the next), controls from a fresh
+        seeded initialisation. Further calls on the same layout continue that session (the
+        harness adapts in chunks and evaluates between them).
+
+        Curve: `curve_points` deterministic evaluation episodes spread over this call, from its
+        first step (step 0 of the session: the zero-shot point) to its last, plus the training
+        episodes completed in between (`CurvePoint`; steps are the session's). Default: the
+        tier's `curve_points`, but none for an env that meters a budget (the harness's): there
+        every evaluation episode would be charged to the budget, and the harness measures the
+        curve itself. Evaluation episodes never train and are not counted in `budget_steps`.
+        """
+        budget = _check_budget(budget_steps)
+        layout, params, n_uavs, task_id = resolve_target(env)
+        cfg = self._configs["adapt"]
+        key = _target_key(layout, params, n_uavs)
+        session = self._session
+        if session is None or session["key"] != key:
+            session = self._start_session(key, layout, params, n_uavs, task_id, budget, cfg)
+        if curve_points is None:
+            curve_points = 0 if _meters_budget(env) else int(cfg.own.get("curve_points", 3))
+        train_env, model = session["env"], session["model"]
+        start = int(train_env.decisions)
+        recorder = None
+        if curve_points > 0:
+            planned = [start + x for x in curve_steps(budget, curve_points)]
+            recorder = CurveRecorder(planned, session["evaluate"])
+            recorder.start(start)
+        self._train(model, train_env, budget, recorder, cfg)
+        points = recorder.finish(int(train_env.decisions)) if recorder is not None else []
+        for point in points:
+            if not self.curve or point.steps != self.curve[-1].steps:
+                self.curve.append(point)
+        self.history.update(adapt_steps=int(train_env.decisions), adapt_task=task_id)
+        return points
+
+    def _start_session(self, key: bytes, layout, params: SystemParams, n_uavs: int, task_id: str | None,
+                       budget: int, cfg: SB3Config) -> dict[str, Any]:
+        """A new adaptation: its env copies of `layout`, a model initialised as the agent kind says."""
+        if self._session is not None:
+            self._session["env"].close()
+            self._session = None
+        if self.transfer and self._pretrained is None:
+            raise RuntimeError(f"{self.name} adapts pre-trained weights: call pretrain() first, or load() a "
+                               "pre-trained checkpoint")
+        train_env = self._make_env([layout], params, n_uavs, cfg.n_envs)
+        obs_dim = self._obs_dim_of(train_env)
+        if self.transfer and obs_dim != self._obs_dim:
+            train_env.close()
+            raise ValueError(f"{self.name} was pre-trained on observations of size {self._obs_dim}; this task's "
+                             f"are {obs_dim} (another N, grid or K): pre-train on the same task family")
+        model = self._make_model(cfg, train_env, budget, n_uavs)
+        if self._resume is not None and self._resume[0] == key:
+            self._load_weights(model.policy, self._resume[1], "the weights to resume from")
+        elif self.transfer:
+            self._load_weights(model.policy, self._pretrained, "the pre-trained weights")
+        if self.algo == "dqn":  # the target network starts as the (pre-trained) online network
+            model.q_net_target.load_state_dict(model.q_net.state_dict())
+        self._resume = None
+        self._policy, self._arch = model.policy, (cfg.net_arch, cfg.activation)
+        self._obs_dim, self._n_uavs = obs_dim, n_uavs
+        self.curve = []
+        self._session = {"key": key, "env": train_env, "model": model,
+                         "evaluate": self._evaluator(layout, params, n_uavs)}
+        return self._session
+
+    def reset(self, context: AgentContext) -> None:
+        if context.obs_mode != "paper":
+            raise ValueError(f"{self.name} acts on the paper observation, got obs_mode={context.obs_mode!r}")
+
+    def act(self, obs: NDArray[np.float32], context: AgentContext | None = None) -> NDArray[np.int64]:
+        """Greedy actions: (B, obs_dim) -> (B,), or (B, K, obs_dim) -> (B, K) as the harness calls it."""
+        self._require_policy()
+        x = np.asarray(obs, dtype=np.float32)
+        if x.ndim == 3:
+            b, k, d = x.shape
+            if k != 1:
+                raise ValueError(f"{self.name} drives one UAV, got observations of K = {k} UAVs")
+            return self._act_flat(x[:, 0]).reshape(b, 1)
+        if x.ndim != 2:
+            raise ValueError(f"obs must be (B, obs_dim) or (B, K, obs_dim), got shape {x.shape}")
+        return self._act_flat(x)
+
+    def _act_flat(self, x: NDArray[np.float32]) -> NDArray[np.int64]:
+        if x.shape[-1] != self._obs_dim:
+            raise ValueError(f"{self.name} was trained on observations of size {self._obs_dim}, got {x.shape[-1]}")
+        return self._predict(x)
+
+    def _require_policy(self) -> None:
+        if self._policy is None:
+            raise RuntimeError(f"{self.name} has no policy yet: pretrain(), adapt() or load() it first")
+
+    # ------------------------------------------------------------------ checkpoints
+    def save(self, path: str | Path) -> Path:
+        """Write the policy (and the pre-trained weights) into the checkpoint directory `path`."""
+        self._require_policy()
+        cfg = self._configs["adapt"]
+        meta = {
+            "agent": self.name, "class": type(self).__name__, "algo": self.algo, "transfer": self.transfer,
+            "fleet": self.fleet, "tier": self.tier, "seed": self.seed, "obs_dim": self._obs_dim,
+            "n_uavs": self._n_uavs, "n_actions": 4, "net_arch": list(self._arch[0]), "activation": self._arch[1],
+            "config": {phase: c.to_dict() for phase, c in self._configs.items()}, "history": self.history,
+            "curve": [p.to_dict() for p in self.curve],
+        }
+        weights = {"policy": self._policy.state_dict(), "pretrained": self._pretrained or {}}
+        return save_checkpoint(path, meta, weights)
+
+    def load(self, path: str | Path) -> "SB3Agent":
+        """Load a checkpoint written by `save` of the same kind of agent (same algo and fleet)."""
+        meta, weights = load_checkpoint(path)
+        for key, mine in (("algo", self.algo), ("fleet", self.fleet)):
+            if meta.get(key) != mine:
+                raise CheckpointError(f"{path} holds a {meta.get('agent')!r} agent ({key}={meta.get(key)!r}); this is "
+                                      f"{self.name} ({key}={mine!r}): use SB3Agent.from_checkpoint(path)")
+        try:
+            obs_dim, n_uavs = int(meta["obs_dim"]), int(meta["n_uavs"])
+            net_arch, activation = [int(u) for u in meta["net_arch"]], str(meta["activation"])
+            if activation not in _ACTIVATIONS:
+                raise ValueError(activation)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CheckpointError(f"{path}: agent.json lacks a valid obs_dim / n_uavs / net_arch / activation "
+                                  f"({exc})") from None
+        if "policy" not in weights:
+            raise CheckpointError(f"{path}: weights.pt has no 'policy' state dict")
+        policy = self._standalone_policy(obs_dim, net_arch, activation)
+        self._load_weights(policy, weights["policy"], f"{path}'s policy weights")
+        pretrained = weights.get("pretrained") or None
+        if pretrained is not None:
+            self._load_weights(self._standalone_policy(obs_dim, net_arch, activation), pretrained,
+                               f"{path}'s pre-trained weights")
+        policy.set_training_mode(False)
+        if self._session is not None:
+            self._session["env"].close()
+        self._session, self._resume = None, None
+        self._policy, self._pretrained = policy, pretrained
+        self._arch = (tuple(net_arch), activation)
+        self._obs_dim, self._n_uavs = obs_dim, n_uavs
+        self.history = dict(meta.get("history") or self.history)
+        self.curve = [CurvePoint(**p) for p in meta.get("curve") or []]
+        return self
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path, *, device: str = "cpu") -> "SB3Agent":
+        """A new agent of the kind, algo, transfer, tier and seed stored in the checkpoint."""
+        meta, _ = load_checkpoint(path)
+        from .shared import SharedPPOAgent
+
+        kind = SharedPPOAgent if meta.get("fleet") else SB3Agent
+        try:
+            agent = kind(algo=meta["algo"], transfer=bool(meta["transfer"]), tier=meta["tier"], device=device,
+                         seed=int(meta["seed"]))
+        except (KeyError, ValueError, TypeError) as exc:
+            raise CheckpointError(f"{path}: agent.json does not describe a valid agent ({exc})") from None
+        return agent.load(path)
+
+
+def _target_key(layout: NDArray[np.float64], params: SystemParams, n_uavs: int) -> bytes:
+    """Identifies an adaptation target: the layout's bytes, the parameters and K."""
+    return np.ascontiguousarray(layout, dtype=np.float64).tobytes() + repr((params, n_uavs)).encode()
+
+
+def _meters_budget(env: Any) -> bool:
+    """Whether `env` counts its steps against a budget (the harness's metered envs do)."""
+    return hasattr(env, "steps_left") and hasattr(env, "budget_steps")
+
+
+def _check_budget(budget: Any) -> int:
+    if budget is None:
+        raise TypeError("budget_steps is required: the env-step budget of this phase (see uavbench.bench.tiers)")
+    if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < 0:
+        raise ValueError(f"budget_steps must be an int >= 0, got {budget!r}")
+    return int(budget)
+
+
+def _summary(steps: int, episodes: list[dict[str, Any]]) -> dict[str, Any]:
+    return {"steps": int(steps), "episodes": len(episodes),
+            "mean_return": float(np.mean([e["r"] for e in episodes])) if episodes else math.nan,
+            "mean_J": float(np.mean([e["J"] for e in episodes])) if episodes else math.nan}

@@ -1,0 +1,176 @@
+"""`load_agent`: an agent reference (a string) to an agent factory.
+
+Four forms, tried in this order:
+
+    "tour"                          a name registered with `uavbench.agents.register_agent`
+    "path/to/my_agent.py:MyAgent"   a class (or factory) in a Python file
+    "my_package.agents:MyAgent"     a class (or factory) in an importable module
+    "my-agent"                      an entry point named "my-agent" in the group "uavbench.agents"
+                                    (`[project.entry-points."uavbench.agents"]` in a pyproject)
+
+The result, an `AgentFactory`, is called like the factory itself and checks that it returns a
+uavbench `Agent`; `make(seed=..., tier=...)` passes those keywords only to a factory whose
+signature names them (see docs/protocol.md, "Agents").
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import importlib
+import importlib.util
+import inspect
+import sys
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Callable
+
+from ..agents.base import Agent
+
+__all__ = ["AgentFactory", "load_agent", "ENTRY_POINT_GROUP"]
+
+#: The entry-point group third-party packages register their agents in.
+ENTRY_POINT_GROUP = "uavbench.agents"
+
+
+@dataclass(frozen=True)
+class AgentFactory:
+    """A resolved agent reference: the factory, what kind of reference it was, and its provenance."""
+
+    ref: str
+    """The reference as given."""
+    kind: str
+    """"registered", "file", "module" or "entry_point"."""
+    factory: Callable[..., Agent]
+    source: str
+    """What pins the code beyond the uavbench version: "sha256:<file>" of a file or module, or the
+    distribution and version of an entry point; "" for a registered name."""
+    load_ref: str
+    """A reference that loads the same factory in another process (absolute path for files)."""
+
+    @property
+    def name(self) -> str:
+        """Display name: the registered name, else the `name` the class itself sets, else its `__name__`.
+
+        An inherited `name` is not used: a subclass of a reference must not appear under its name.
+        """
+        if self.kind == "registered":
+            return self.ref
+        own = vars(self.factory).get("name", "") if inspect.isclass(self.factory) else ""
+        return own if isinstance(own, str) and own else getattr(self.factory, "__name__", self.ref)
+
+    @property
+    def privileged(self) -> bool | None:
+        """The factory class's `privileged` flag, None when the factory is not a class."""
+        value = getattr(self.factory, "privileged", None) if inspect.isclass(self.factory) else None
+        return None if value is None else bool(value)
+
+    def __call__(self, **config: Any) -> Agent:
+        agent = self.factory(**config)
+        if not isinstance(agent, Agent):
+            raise TypeError(f"agent {self.ref!r} built a {type(agent).__name__}, not a uavbench Agent")
+        return agent
+
+    def make(self, **harness_kwargs: Any) -> Agent:
+        """Build the agent, passing those of `harness_kwargs` (seed, tier) its factory names."""
+        try:
+            params = inspect.signature(self.factory).parameters
+        except (TypeError, ValueError):
+            params = {}
+        accepted = {k: v for k, v in harness_kwargs.items()
+                    if k in params and params[k].kind in (inspect.Parameter.KEYWORD_ONLY,
+                                                          inspect.Parameter.POSITIONAL_OR_KEYWORD)}
+        return self(**accepted)
+
+
+def _sha256_file(path: Path) -> str:
+    return "sha256:" + hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _attr(obj: Any, dotted: str, where: str) -> Any:
+    for part in dotted.split("."):
+        try:
+            obj = getattr(obj, part)
+        except AttributeError:
+            names = [n for n in dir(obj) if not n.startswith("_")]
+            close = difflib.get_close_matches(part, names, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ValueError(f"{where} has no attribute {part!r}{hint}") from None
+    if not callable(obj):
+        raise ValueError(f"{where}:{dotted} is a {type(obj).__name__}, not a class or factory")
+    return obj
+
+
+def _from_file(ref: str, path_text: str, attr: str) -> AgentFactory:
+    path = Path(path_text).expanduser().resolve()
+    if not path.is_file():
+        raise ValueError(f"agent file {path_text!r} does not exist (from reference {ref!r})")
+    digest = _sha256_file(path)
+    module_name = f"uavbench_agent_{digest[7:23]}"
+    module = sys.modules.get(module_name)
+    if module is None:
+        spec = importlib.util.spec_from_file_location(module_name, path)
+        if spec is None or spec.loader is None:
+            raise ValueError(f"cannot import {path_text!r} as a Python file")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[module_name] = module  # dataclasses and pickling look the module up by name
+        try:
+            spec.loader.exec_module(module)
+        except BaseException:
+            del sys.modules[module_name]
+            raise
+    return AgentFactory(ref, "file", _attr(module, attr, path_text), digest, f"{path}:{attr}")
+
+
+def _from_module(ref: str, module_name: str, attr: str) -> AgentFactory:
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name and module_name.startswith(exc.name):
+            raise ValueError(f"no module named {module_name!r} (from reference {ref!r})") from None
+        raise
+    file = getattr(module, "__file__", None)
+    source = _sha256_file(Path(file)) if file and Path(file).is_file() else ""
+    return AgentFactory(ref, "module", _attr(module, attr, module_name), source, ref)
+
+
+def _entry_points() -> list[metadata.EntryPoint]:
+    return list(metadata.entry_points(group=ENTRY_POINT_GROUP))
+
+
+def load_agent(ref: str) -> AgentFactory:
+    """The factory of the agent `ref` (see the module doc for the four forms).
+
+    An unknown reference is a ValueError naming the registered agents and entry points.
+    """
+    if not isinstance(ref, str) or not ref.strip():
+        raise ValueError(f"an agent reference must be a non-empty string, got {ref!r}")
+    ref = ref.strip()
+    if ":" in ref:
+        left, _, attr = ref.rpartition(":")
+        if not left or not attr:
+            raise ValueError(f"agent reference {ref!r} must be 'file.py:Class' or 'package.module:Class'")
+        if left.endswith(".py") or "/" in left or "\\" in left:
+            return _from_file(ref, left, attr)
+        return _from_module(ref, left, attr)
+    from ..agents import agent_spec, list_agents  # registers the references
+
+    if ref in list_agents():
+        return AgentFactory(ref, "registered", agent_spec(ref).factory, "", ref)
+    points = _entry_points()
+    for ep in points:
+        if ep.name == ref:
+            dist = getattr(ep, "dist", None)
+            source = f"{dist.metadata['Name']}=={dist.version}" if dist is not None else ep.value
+            factory = ep.load()
+            if not callable(factory):
+                raise ValueError(f"entry point {ref!r} ({ep.value}) is not a class or factory")
+            return AgentFactory(ref, "entry_point", factory, source, ref)
+    known = list_agents() + sorted({ep.name for ep in points})
+    close = difflib.get_close_matches(ref, known, n=3)
+    hint = f"; did you mean {' or '.join(map(repr, close))}?" if close else ""
+    raise ValueError(
+        f"unknown agent {ref!r}{hint} Known: {', '.join(known)}; or give 'path/file.py:Class' "
+        f"or 'package.module:Class'"
+    )

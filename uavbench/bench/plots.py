@@ -1,0 +1,316 @@
+"""The leaderboard's pictures (matplotlib, headless) and the replay of one episode as a GIF.
+
+    plot_scores(board, path)        mean and IQM J with 95 % CIs, and the normalized score, per agent
+    plot_adaptation(board, path)    J against adaptation steps: mean over runs and a +-1 s.d. band
+    plot_aoi_vs_n(board, path)      time-averaged and time-max AoI against N (density family)
+    plot_board(board, folder)       the three above (the last for the density family only)
+    render_episode(agent, task_id, out_dir, ...)   one episode: GIF (+ MP4 with ffmpeg) and PNG
+
+Figures are built on `matplotlib.figure.Figure` with the Agg canvas, so nothing here touches
+pyplot's global state or needs a display.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import shutil
+from collections import defaultdict
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
+
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .leaderboard import AgentRow, Board
+
+__all__ = ["plot_scores", "plot_adaptation", "plot_aoi_vs_n", "plot_board", "render_episode", "EpisodeRender"]
+
+_SUBMISSION_COLOUR = "tab:orange"
+_REFERENCE_COLOUR = "tab:blue"
+
+
+def _figure(width: float, height: float):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), dpi=100)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, bbox_inches="tight")
+    return path
+
+
+def _colour(i: int, row: "AgentRow") -> Any:
+    """Orange for submissions; the references cycle through tab10 without its orange."""
+    import matplotlib as mpl
+
+    if row.submission:
+        return _SUBMISSION_COLOUR
+    palette = [c for k, c in enumerate(mpl.colormaps["tab10"].colors) if k != 1]
+    return palette[i % len(palette)]
+
+
+def _label(row: "AgentRow") -> str:
+    return row.label + (" [P]" if row.privileged else "")
+
+
+def _group_records(board: "Board") -> dict[str, list[Mapping[str, Any]]]:
+    """The ok records of each row of the board, by row label."""
+    out: dict[str, list[Mapping[str, Any]]] = defaultdict(list)
+    for rec in board.records:
+        if rec.get("status") != "ok":
+            continue
+        sub = rec.get("_submission")
+        out[f"{sub} (submission)" if sub else str(rec.get("agent") or rec.get("agent_ref") or "?")].append(rec)
+    return out
+
+
+def plot_scores(board: "Board", path: str | Path) -> Path:
+    """Mean J and IQM J with 95 % CIs (left) and the normalized score (right), one line per agent."""
+    rows = [r for r in board.rows if r.mean_J is not None]
+    fig = _figure(11, 1.2 + 0.42 * max(len(rows), 1))
+    ax_j, ax_n = fig.subplots(1, 2, sharey=True, gridspec_kw={"width_ratios": [3, 2]})
+    y = np.arange(len(rows))[::-1]
+    for yi, row in zip(y, rows):
+        colour = _SUBMISSION_COLOUR if row.submission else _REFERENCE_COLOUR
+        for est, dy, marker, name in ((row.mean_J, 0.12, "o", "mean"), (row.iqm_J, -0.12, "D", "IQM")):
+            if est is None:
+                continue
+            err = None
+            if math.isfinite(est.low) and math.isfinite(est.high):
+                err = [[est.value - est.low], [est.high - est.value]]
+            ax_j.errorbar(est.value, yi + dy, xerr=err, fmt=marker, color=colour, capsize=3,
+                          mfc=colour if name == "mean" else "white", label=name)
+        if row.normalized is not None:
+            est = row.normalized
+            err = None
+            if math.isfinite(est.low) and math.isfinite(est.high):
+                err = [[est.value - est.low], [est.high - est.value]]
+            ax_n.errorbar(est.value, yi, xerr=err, fmt="s", color=colour, capsize=3)
+    ax_j.set_yticks(y, [_label(r) for r in rows])
+    ax_j.set_xlabel("J (lower is better): mean ● and IQM ◇, 95 % CI")
+    ax_n.set_xlabel("normalized score (1 = bound, 0 = random)")
+    ax_n.axvline(0.0, color="0.6", lw=0.8, ls=":")
+    ax_n.axvline(1.0, color="0.6", lw=0.8, ls=":")
+    for ax in (ax_j, ax_n):
+        ax.grid(axis="x", color="0.9")
+    if not rows:
+        ax_j.text(0.5, 0.5, "no successful runs", ha="center", va="center", transform=ax_j.transAxes)
+    fig.suptitle(f"{board.family}: {board.tier} tier (orange: submissions, [P]: privileged)", fontsize=10)
+    return _save(fig, Path(path))
+
+
+def _curves(records: Sequence[Mapping[str, Any]]) -> tuple[np.ndarray, np.ndarray] | None:
+    """(steps, (runs, steps) J) of the records' adaptation curves on a common step grid."""
+    curves = []
+    for rec in records:
+        pts = np.asarray(rec.get("curve") or [], dtype=np.float64)
+        if pts.ndim == 2 and pts.shape[1] == 2 and len(pts):
+            curves.append(pts[np.argsort(pts[:, 0], kind="stable")])
+    if not curves:
+        return None
+    grid = np.unique(np.concatenate([c[:, 0] for c in curves]))
+    table = np.full((len(curves), grid.size), np.nan)
+    for i, c in enumerate(curves):
+        inside = (grid >= c[0, 0]) & (grid <= c[-1, 0])
+        table[i, inside] = np.interp(grid[inside], c[:, 0], c[:, 1])
+    return grid, table
+
+
+def plot_adaptation(board: "Board", path: str | Path) -> Path:
+    """J against adaptation steps per agent: mean over its runs, band of +-1 standard deviation."""
+    fig = _figure(8, 4.8)
+    ax = fig.subplots()
+    drawn = 0
+    by_label = _group_records(board)
+    for i, row in enumerate(board.rows):
+        got = _curves(by_label.get(row.label, []))
+        if got is None:
+            continue
+        grid, table = got
+        with np.errstate(invalid="ignore"):
+            mean = np.nanmean(table, axis=0)
+            spread = np.nanstd(table, axis=0)
+        colour = _colour(i, row)
+        ax.plot(grid, mean, marker="o", ms=3, color=colour, label=f"{_label(row)} (n={table.shape[0]})",
+                ls="--" if row.submission else "-")
+        if table.shape[0] > 1:
+            ax.fill_between(grid, mean - spread, mean + spread, color=colour, alpha=0.15, lw=0)
+        drawn += 1
+    ax.set_xlabel("adaptation steps (env steps on the post-disaster test task)")
+    ax.set_ylabel("J (lower is better)")
+    ax.grid(color="0.9")
+    if drawn:
+        ax.legend(fontsize=8, loc="best")
+    else:
+        ax.text(0.5, 0.5, "no adaptation curves in these runs", ha="center", va="center", transform=ax.transAxes)
+    ax.set_title(f"{board.family}, {board.tier} tier: adaptation (mean over runs, band: ±1 s.d.)", fontsize=10)
+    return _save(fig, Path(path))
+
+
+def _n_sensors(rec: Mapping[str, Any]) -> int | None:
+    try:
+        from ..tasks import task_spec
+
+        return int(task_spec(str(rec.get("task_id"))).n_sensors)
+    except (ValueError, KeyError, TypeError):
+        m = re.search(r"n(\d+)", str(rec.get("variant") or rec.get("task_id") or ""))
+        return int(m.group(1)) if m else None
+
+
+def plot_aoi_vs_n(board: "Board", path: str | Path) -> Path:
+    """Time-averaged (left) and time-max (right) AoI against the number of sensors N, per agent:
+    means over runs with a 95 % normal interval of the mean."""
+    fig = _figure(11, 4.4)
+    axes = fig.subplots(1, 2)
+    by_label = _group_records(board)
+    for i, row in enumerate(board.rows):
+        per_n: dict[int, list[Mapping[str, Any]]] = defaultdict(list)
+        for rec in by_label.get(row.label, []):
+            if (n := _n_sensors(rec)) is not None:
+                per_n[n].append(rec)
+        if not per_n:
+            continue
+        ns = sorted(per_n)
+        colour = _colour(i, row)
+        for ax, metric in zip(axes, ("time_avg_aoi", "time_max_aoi")):
+            means, half = [], []
+            for n in ns:
+                vals = np.array([float(r["metrics"][metric]) for r in per_n[n]
+                                 if (r.get("metrics") or {}).get(metric) is not None])
+                means.append(vals.mean() if vals.size else np.nan)
+                half.append(1.96 * vals.std(ddof=1) / math.sqrt(vals.size) if vals.size > 1 else 0.0)
+            ax.errorbar(ns, means, yerr=half, marker="o", ms=4, capsize=3, color=colour, label=_label(row),
+                        ls="--" if row.submission else "-")
+    for ax, title in zip(axes, ("time-averaged average AoI (s)", "time-averaged maximum AoI (s)")):
+        ax.set_xlabel("number of sensors N")
+        ax.set_ylabel(title)
+        ax.grid(color="0.9")
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"{board.family}, {board.tier} tier: AoI against N (mean, 95 % CI of the mean)", fontsize=10)
+    return _save(fig, Path(path))
+
+
+def plot_board(board: "Board", folder: str | Path) -> list[Path]:
+    """Every plot of one leaderboard section into `folder`; returns the files written."""
+    folder = Path(folder)
+    paths = [plot_scores(board, folder / f"scores_{board.slug}.png"),
+             plot_adaptation(board, folder / f"adaptation_{board.slug}.png")]
+    if board.family == "density":
+        paths.append(plot_aoi_vs_n(board, folder / f"aoi_vs_n_{board.slug}.png"))
+    return paths
+
+
+# One episode, animated -----------------------------------------------------------------------
+class EpisodeRender:
+    """The files and scores of one rendered episode."""
+
+    def __init__(self, gif: Path, png: Path, mp4: Path | None, stats: dict[str, Any]) -> None:
+        self.gif, self.png, self.mp4, self.stats = gif, png, mp4, stats
+
+    def __repr__(self) -> str:
+        return f"EpisodeRender(gif={str(self.gif)!r}, png={str(self.png)!r}, mp4={self.mp4 and str(self.mp4)!r})"
+
+
+def render_episode(
+    agent: Any,
+    task_id: str,
+    out_dir: str | Path,
+    *,
+    split: str = "test",
+    index: int = 0,
+    phase: str = "after",
+    seed: int = 0,
+    fps: int = 10,
+    max_frames: int = 100,
+    mp4: bool | None = None,
+    dpi: int = 80,
+) -> EpisodeRender:
+    """Run one episode of `agent` (an `Agent` or an agent reference) on a task; write a GIF and a PNG.
+
+    The GIF (matplotlib's Pillow writer) shows the sensors coloured by AoI and the UAVs with
+    their recent trail, one frame every few decisions (at most `max_frames` frames); the PNG
+    shows the whole trajectory at the end. An MP4 is written too when `mp4` is true, or when
+    it is None and `ffmpeg` is on the PATH. The agent acts exactly as in an evaluation (the
+    agent's rng is seeded with the protocol's evaluation seed of `seed`); it is not pre-trained
+    or adapted here.
+    """
+    import matplotlib.animation as animation
+
+    from ..agents.base import Agent, AgentContext
+    from ..core.dynamics import BatchedSim
+    from ..core.observe import make_observer
+    from ..envs.render import FrameRenderer, TrajectoryRecorder, draw_frame, save_trajectory_png
+    from ..tasks import make_task
+    from .loading import load_agent
+    from .records import eval_seed
+
+    if not isinstance(agent, Agent):
+        agent = load_agent(str(agent)).make(seed=seed)
+    name = getattr(agent, "name", "") or type(agent).__name__
+    task = make_task(task_id, split=split, index=index)
+    sim = BatchedSim([task.layout(phase)], task.params, n_uavs=task.n_uavs)
+    observer = make_observer(sim, agent.obs_mode)
+    context = AgentContext(n_envs=1, n_uavs=task.n_uavs, obs_mode=agent.obs_mode,
+                           rng=np.random.default_rng(eval_seed(seed)), task_id=task.task_id,
+                           _sim=sim, _privileged=bool(agent.privileged))
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = f"{_safe(name)}_{_safe(task.task_id)}_{split}{index}"
+    gif, png = out / f"{stem}.gif", out / f"{stem}.png"
+    want_mp4 = (shutil.which("ffmpeg") is not None) if mp4 is None else bool(mp4)
+    mp4_path = out / f"{stem}.mp4" if want_mp4 else None
+    expected = task.n_uavs * (math.ceil(task.params.horizon_s / task.params.move_time_s) + 1)
+    every = max(1, math.ceil(expected / max(1, max_frames)))
+    title = f"{name}, {task.task_id.removeprefix('uavbench/')} {split}[{index}]"
+
+    sim.reset()
+    agent.reset(context)
+    trail = TrajectoryRecorder(task.n_uavs, trail_length=40)
+    whole = TrajectoryRecorder(task.n_uavs, trail_length=None)
+    trail.clear(sim)
+    whole.clear(sim)
+    renderer = FrameRenderer()
+    writers = [(animation.PillowWriter(fps=fps), gif)]
+    if mp4_path is not None:
+        writers.append((animation.FFMpegWriter(fps=fps), mp4_path))
+    try:
+        from contextlib import ExitStack
+
+        with ExitStack() as stack:
+            for writer, path in writers:
+                stack.enter_context(writer.saving(renderer.fig, str(path), dpi))
+
+            def frame() -> None:
+                draw_frame(renderer.ax, sim, trail.trails, title=title)
+                for writer, _ in writers:
+                    writer.grab_frame()
+
+            frame()
+            for step in range(1, expected + 11):
+                result = sim.step(agent.act(observer(), context))
+                trail.record(sim)
+                whole.record(sim)
+                if result.terminated[0]:
+                    frame()
+                    break
+                if step % every == 0:
+                    frame()
+            else:
+                raise RuntimeError(f"the episode did not end within {expected + 10} steps: please report this bug")
+    finally:
+        renderer.close()
+    from ..envs.session import episode_stats
+
+    stats = dict(episode_stats(sim))
+    save_trajectory_png(str(png), sim, whole.trails, title=f"{title}, J = {float(sim.objective[0]):.0f}")
+    return EpisodeRender(gif, png, mp4_path, stats)
+
+
+def _safe(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.\-]+", "-", text).strip("-")
