@@ -10,7 +10,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["ACTION_UP", "ACTION_DOWN", "ACTION_LEFT", "ACTION_RIGHT", "manhattan", "step_toward", "in_area_action"]
+__all__ = [
+    "ACTION_UP", "ACTION_DOWN", "ACTION_LEFT", "ACTION_RIGHT",
+    "manhattan", "distance_matrix", "step_toward", "in_area_action",
+]
 
 ACTION_UP, ACTION_DOWN, ACTION_LEFT, ACTION_RIGHT = 0, 1, 2, 3
 
@@ -54,5 +57,6 @@ def in_area_action(current: ArrayLike, cells_per_side: int) -> NDArray[np.int64]
     c = cells_per_side
     col, row = cur % c, cur // c
     return np.where(
-        row < c - 1, ACTION_UP, np.where(col < c - 1, ACTION_RIGHT, np.where(row > 0, ACTION_DOWN, np.where(col > 0, ACTION_LEFT, ACTION_UP)))
+        row < c - 1, ACTION_UP,
+        np.where(col < c - 1, ACTION_RIGHT, np.where(row > 0, ACTION_DOWN, np.where(col > 0, ACTION_LEFT, ACTION_UP))),
     ).astype(np.int64)

@@ -3,7 +3,7 @@
 An agent drives a *batch* of B copies of one task, each with K UAVs. The harness calls
 
     agent.pretrain(train_tasks, env_factory, budget_steps)   # optional, once (learned agents)
-    agent.adapt(task_or_env, budget_steps)                   # optional, once per new task
+    agent.adapt(env, budget_steps)                           # optional, in chunks, per new task
     agent.reset(context)                                     # at the start of every batch of episodes
     while not done:
         actions = agent.act(obs, context)                    # (B, K) ints in 0..3
@@ -177,20 +177,26 @@ class Agent(ABC):
         """Optional: learn from the training tasks before any evaluation. Default: nothing.
 
         `train_tasks`: a sequence of `uavbench.tasks.Task` (layouts before and after their
-        disasters). `env_factory(task, phase=...)`, when given, returns a fresh env of one of
-        them; an agent may instead build its own envs from the tasks. `budget_steps`: the env
-        steps the agent may take in total, an env step being one decision of one UAV in one env
-        copy (protocol tiers: `uavbench.bench.tiers`). The return value (e.g. a training
-        history) is recorded by the harness, not interpreted.
+        disasters). `env_factory(task, phase=..., kind="parallel"|"single"|"vector", ...)`, when
+        given, returns a fresh env of one of them; an agent may instead build its own envs from
+        the tasks. `budget_steps`: the env steps the agent may take in total, an env step being
+        one decision of one UAV in one env copy (protocol tiers: `uavbench.bench.tiers`). The
+        harness counts every simulator step taken in the phase, whoever built the env. After
+        `pretrain` the agent must be deep-copyable: the harness adapts a fresh copy per test
+        task. The return value (e.g. a training history) is recorded, not interpreted.
         """
         return None
 
     def adapt(self, env: Any, budget_steps: int) -> Any:
         """Optional: adapt to a new task within `budget_steps` env steps. Default: nothing.
 
-        Called once per evaluated task, before its evaluation episodes. `env` is the new task
-        (a `uavbench.tasks.Task`, to be used in its post-disaster phase) or an env of it. An agent
-        may return its adaptation curve (e.g. a list of dicts); the harness records it.
+        Protocol v0 calls it `curve_points - 1` times per evaluated task, always with the same
+        `env`, with evaluations (`reset`/`act`) in between: each call continues where the
+        previous one stopped, and `budget_steps` is this call's allowance (including steps left
+        unused by earlier calls). `env` is a metered PettingZoo parallel env of the task's
+        post-disaster layout (`env.unwrapped.scenario` holds its sensor map and parameters);
+        `env.make(kind="vector", num_envs=B)` makes more envs of it on the same budget. Outside
+        the harness `env` may also be a `uavbench.tasks.Task`. `act` must not learn.
         """
         return None
 

@@ -113,7 +113,8 @@ def local_search(d: NDArray[np.int64], order: ArrayLike) -> NDArray[np.int64]:
         return t
 
 
-def _polish(d: NDArray[np.int64], order: NDArray[np.int64], kicks: int, seed: int, window: int = 30) -> NDArray[np.int64]:
+def _polish(d: NDArray[np.int64], order: NDArray[np.int64], kicks: int, seed: int,
+            window: int = 30) -> NDArray[np.int64]:
     best = local_search(d, order)
     n = best.size
     if n < 8:
@@ -131,7 +132,8 @@ def _polish(d: NDArray[np.int64], order: NDArray[np.int64], kicks: int, seed: in
     return best
 
 
-def _ortools_order(d: NDArray[np.int64], first_solution: str, solution_limit: int, time_limit_s: float) -> NDArray[np.int64]:
+def _ortools_order(d: NDArray[np.int64], first_solution: str, solution_limit: int,
+                   time_limit_s: float) -> NDArray[np.int64]:
     from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
     n = d.shape[0]
