@@ -202,6 +202,13 @@ def main() -> None:
         lines.append(f"Paper-scale throughput: {paper_states / total:,.0f} env steps/s; M = 100 meta-iterations: "
                      f"{100 * total / 3600:.1f} h.")
     try:
+        import resource
+
+        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20  # KiB -> GiB (Linux)
+        lines += ["", f"Peak resident memory of the process: {rss:.2f} GiB (task_chunk = {cfg.task_chunk or 'all'})."]
+    except (ImportError, AttributeError):
+        pass
+    try:
         load = os.getloadavg()
         lines += ["", f"Load average during the run (1/5/15 min): {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} "
                   f"on {os.cpu_count()} cores (other processes share the machine when it exceeds the threads used)."]

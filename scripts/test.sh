@@ -5,4 +5,4 @@ cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 . .venv/bin/activate
 export MPLBACKEND=Agg
-python -m pytest -n "${PYTEST_WORKERS:-2}" -p no:cacheprovider "$@" tests
+python -m pytest -n "${PYTEST_WORKERS:-2}" --dist loadgroup -p no:cacheprovider "$@" tests

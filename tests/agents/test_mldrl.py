@@ -20,8 +20,8 @@ from uavbench.agents.mldrl.agent import MLDRLAgent  # noqa: E402
 from uavbench.agents.mldrl.checkpoint import CheckpointError  # noqa: E402
 from uavbench.agents.mldrl.config import TIER_PRESETS, MLDRLConfig  # noqa: E402
 from uavbench.agents.mldrl.meta import (  # noqa: E402
-    MetaProblem, adapt_tasks, conjugate_gradient, flatten, inner_loss, kl_one, surrogate_one, trpo_meta_step,
-    unflatten,
+    MetaProblem, adapt_tasks, conjugate_gradient, flatten, inner_loss, inner_path, kl_one, surrogate_one,
+    trpo_meta_step, unflatten,
 )
 from uavbench.agents.mldrl.network import ObsCodec, init_mlp, log_probs, mlp, mlp_dense  # noqa: E402
 from uavbench.agents.mldrl.rollout import collect, gae, max_episode_steps  # noqa: E402
@@ -118,6 +118,17 @@ def test_first_order_gradient_is_the_mean_gradient_at_the_adapted_parameters():
     assert torch.allclose(g, ref, atol=1e-12, rtol=1e-10)
     g2 = flatten(tiny_problem(first_order=False)[1].meta_gradient(theta))
     assert not torch.allclose(g, g2, atol=1e-4)  # the second-order term matters here
+
+
+def test_task_chunks_and_a_seeded_inner_path_change_nothing():
+    theta, whole, ct = tiny_problem(n_tasks=3, steps=2)
+    chunked = MetaProblem(ct, whole.tr, whole.val, whole.tr_sub, whole.val_sub, whole.lr, whole.steps, task_chunk=2)
+    chunked.seed_path(theta, inner_path(theta, ct, whole.tr, whole.lr, whole.steps))
+    assert torch.allclose(flatten(chunked.meta_gradient(theta)), flatten(whole.meta_gradient(theta)), atol=1e-12)
+    v = unflatten(torch.linspace(-1, 1, len(flatten(theta)), dtype=F64), theta)
+    fa, fb = chunked.fisher_operator(theta)(v), whole.fisher_operator(theta)(v)
+    assert torch.allclose(flatten(fa), flatten(fb), atol=1e-12)
+    assert chunked.evaluate(theta) == pytest.approx(whole.evaluate(theta), abs=1e-12)
 
 
 def test_conjugate_gradient_matches_direct_solve():

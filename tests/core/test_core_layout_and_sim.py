@@ -104,3 +104,26 @@ def test_batched_copies_with_different_layouts_are_independent():
     assert res.dt[0] == pytest.approx(2.6 + xi_of(0.0), rel=1e-12)
     assert res.dt[1] == pytest.approx(2.6, abs=1e-12)
     np.testing.assert_allclose(sim.aoi(), [[xi_of(0.0), 2.6 + xi_of(0.0)], [2.6, 2.6]], rtol=1e-9)
+
+
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+def test_a_copied_sim_continues_exactly_and_independently(how):
+    import copy
+    import pickle
+
+    params = SystemParams(area_side_m=300.0, horizon_s=200.0)
+    layout = np.random.default_rng(4).uniform(0, 300, (12, 2))
+    sim = BatchedSim([layout, layout], params)
+    sim.reset()
+    actions = np.random.default_rng(5).integers(0, 4, (60, 2, 1))
+    for a in actions[:20]:
+        sim.step(a)
+    twin = copy.deepcopy(sim) if how == "deepcopy" else pickle.loads(pickle.dumps(sim))
+    for a in actions[20:40]:
+        sim.step(a)
+        twin.step(a)
+    np.testing.assert_array_equal(twin.t, sim.t)
+    np.testing.assert_array_equal(twin.gen_time, sim.gen_time)
+    np.testing.assert_array_equal(twin.max_aoi_integral, sim.max_aoi_integral)
+    twin.step(actions[40])  # stepping the copy leaves the original alone
+    assert twin.t[0] != sim.t[0] and not np.shares_memory(twin.gen_time, sim.gen_time)

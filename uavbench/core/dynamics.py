@@ -101,6 +101,16 @@ class BatchedSim:
         self._uav_b = np.zeros((b, k, 3), dtype=bool)
         self.gen_time = np.zeros((b, n + 1))              # g_i; column N is the padding sensor
         self.gen_time[:, n] = np.inf
+        self._bind_views()
+        p = self.params
+        self._consts = np.array(
+            [n, self.n_cells, p.move_time_s, p.horizon_s, p.weight_avg_aoi, p.weight_max_aoi, p.out_of_area_penalty]
+        )
+        self.reset()
+        self.needs_reset[:] = True
+
+    def _bind_views(self) -> None:
+        """Name the columns of the packed state arrays (views: writing one writes the state)."""
         self.t = self._env_f[:, K.ENV_T]                  # clock at the current epoch, s
         self.sum_gen_time = self._env_f[:, K.ENV_SUM_GEN]  # sum of g_i over the N sensors
         self.min_gen_time = self._env_f[:, K.ENV_MIN_GEN]  # min of g_i over the N sensors
@@ -123,12 +133,20 @@ class BatchedSim:
         self.ready = self._uav_b[:, :, K.UAV_READY]
         self._oob_out = self._uav_b[:, :, K.UAV_OOB_OUT]
         self._result = StepResult(self._reward, self.terminated, self.dt, self._oob_out)
-        p = self.params
-        self._consts = np.array(
-            [n, self.n_cells, p.move_time_s, p.horizon_s, p.weight_avg_aoi, p.weight_max_aoi, p.out_of_area_penalty]
-        )
-        self.reset()
-        self.needs_reset[:] = True
+
+    _VIEWS = (
+        "t", "sum_gen_time", "min_gen_time", "objective_sum", "avg_aoi_integral", "max_aoi_integral", "dt",
+        "objective_epochs", "steps", "terminated", "needs_reset", "move_arrive", "move_end", "_reward",
+        "uav_cell", "move_collect", "moves", "oob_moves", "move_oob", "ready", "_oob_out", "_result",
+    )
+
+    def __getstate__(self) -> dict:
+        """Pickle the packed arrays only; the named views are rebuilt on unpickling (and deepcopy)."""
+        return {key: value for key, value in self.__dict__.items() if key not in self._VIEWS}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
 
     # ------------------------------------------------------------------ reset
     def reset(self, mask: NDArray[np.bool_] | None = None) -> None:

@@ -159,5 +159,5 @@ TIER_PRESETS: dict[str, dict[str, Any]] = {
     "smoke": {"I": 2, "W": 2, "hidden": 64, "value_epochs": 1},
     "quick": {"I": 4, "W": 2},
     "standard": {"I": 8, "W": 4},
-    "paper": {"I": 20, "W": 20, "M": 100},
+    "paper": {"I": 20, "W": 20, "M": 100, "task_chunk": 5},
 }

@@ -176,7 +176,7 @@ class MetaProblem:
 
     def seed_path(self, theta: Params, path: list[Params]) -> None:
         """Give the iterates of all tasks at `theta` computed elsewhere (the trainer's inner step)."""
-        self._cache = (theta, {(0, self.n_tasks): path}) if len(self.chunks()) == 1 else None
+        self._cache = (theta, {(a, b): [{k: v[a:b] for k, v in it.items()} for it in path] for a, b in self.chunks()})
 
     def _jac(self, path: list[Params], tr: Batch, v: Params, transpose: bool) -> Params:
         """J v (or J^T v) for stacked per-task vectors v; identity when first_order."""
