@@ -250,9 +250,18 @@ class SB3Agent(Agent):
         Returns a summary (steps used, training episodes, their mean return and J).
         """
         budget = _check_budget(budget_steps)
-        if not self.transfer:
-            return {"steps": 0, "episodes": 0, "skipped": "control agents get no pre-training"}
         tasks = list(train_tasks)
+        if not self.transfer:
+            # No pre-training; an untrained policy of the seeded initialisation acts until the
+            # first adaptation, so that the zero-shot point of a control is defined (no step taken).
+            if tasks and all(isinstance(t, Task) for t in tasks):
+                cfg = self._configs["adapt"]
+                env = self._make_env([tasks[0].before], tasks[0].params, tasks[0].n_uavs, 1)
+                model = self._make_model(cfg, env, 4096, tasks[0].n_uavs)  # budget only sizes buffers
+                self._policy, self._arch = model.policy, (cfg.net_arch, cfg.activation)
+                self._obs_dim, self._n_uavs = self._obs_dim_of(env), tasks[0].n_uavs
+                env.close()
+            return {"steps": 0, "episodes": 0, "skipped": "control agents get no pre-training"}
         if not tasks or not all(isinstance(t, Task) for t in tasks):
             raise TypeError("train_tasks must be a non-empty sequence of uavbench Tasks (make_task(id, 'train', i))")
         params, n_uavs = tasks[0].params, tasks[0].n_uavs
