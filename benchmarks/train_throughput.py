@@ -134,8 +134,8 @@ def main() -> None:
         t0, c0 = time.perf_counter(), clock()
         log = trainer.meta_iteration(layouts, cap)
         wall, cpu = time.perf_counter() - t0, clock() - c0
-        print(f"iteration {it}{' (warm-up)' if it < args.warmup else ''}: {wall:.1f} s wall, {cpu:.1f} s {args.clock}, "
-              f"{log.env_steps} env steps, "
+        timing = f"{wall:.1f} s wall" + (f", {cpu:.1f} s cpu" if args.clock == "cpu" else "")
+        print(f"iteration {it}{' (warm-up)' if it < args.warmup else ''}: {timing}, {log.env_steps} env steps, "
               f"return {log.pre_return:.2f} -> {log.post_return:.2f} after the inner step, J {log.pre_J:.0f} -> "
               f"{log.post_J:.0f}, KL {log.kl:.4f}, step {log.step_fraction:g}", flush=True)
         if it >= args.warmup:
@@ -153,16 +153,18 @@ def main() -> None:
     full = max_episode_steps(make_task(args.task, "train", 0).params)
     paper_states = 2 * PAPER_I * PAPER_W * (full - 1)
 
+    net = "plain MLP over the full observation" if args.no_codec else "first layer folded over the observation code"
+    clock_name = "process CPU time (what wall time is on an idle core)" if args.clock == "cpu" else "wall time"
     lines = [
         f"# MLDRL training throughput: {args.task}",
         "",
         f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} logical cores, torch "
         f"{torch.__version__}, {args.threads} thread(s), device {args.device}. Policy: 2 x {args.hidden} tanh, "
-        f"{n_params(trainer.theta):,} parameters; {'plain MLP over the full observation' if args.no_codec else 'first layer folded over the observation code'}.",
+        f"{n_params(trainer.theta):,} parameters; {net}.",
         f"Setting: I = {args.I}, W = {args.W}, {per_copy:.0f} steps per copy and phase "
         f"(T = {params.horizon_s:g} s), inner_lr = {cfg.inner_lr:g}, fvp_subsample = {cfg.fvp_subsample:g}, "
         f"cg_iters = {cfg.cg_iters}, {'first' if cfg.first_order else 'second'} order; mean of {n} meta-iteration(s) "
-        f"after {args.warmup} warm-up. Times in {'process CPU time (what wall time is on an idle core)' if args.clock == 'cpu' else 'wall time'}"
+        f"after {args.warmup} warm-up. Times in {clock_name}"
         f"; wall time per meta-iteration was {wall_real:.1f} s.",
         "",
         f"**Throughput: {steps / wall:,.0f} env steps/s** ({steps:,.0f} env steps per meta-iteration in {wall:.1f} s); "
@@ -186,7 +188,8 @@ def main() -> None:
         total = sum(ext.values())
         lines += [
             "",
-            f"## Extrapolation to the paper's scale (I = {PAPER_I}, W = {PAPER_W}, {full - 1} steps per copy and phase)",
+            f"## Extrapolation to the paper's scale (I = {PAPER_I}, W = {PAPER_W}, "
+            f"{full - 1} steps per copy and phase)",
             "",
             f"Rollout parts measured at B = {PAPER_I * PAPER_W} copies over {args.rollout_probe_steps} steps "
             f"({1e3 * sim_step:.2f} ms simulator, {1e3 * net_step:.2f} ms network per step); learning parts scaled "

@@ -30,7 +30,8 @@ from uavbench.envs import AoIVectorEnv  # noqa: E402
 from uavbench.tasks import make_task  # noqa: E402
 
 pytestmark = [
-    pytest.mark.filterwarnings("ignore:`torch.jit.script` is deprecated:DeprecationWarning"),  # torch's jvp decompositions
+    # torch's own jvp decompositions use torch.jit.script
+    pytest.mark.filterwarnings("ignore:`torch.jit.script` is deprecated:DeprecationWarning"),
     pytest.mark.filterwarnings("ignore:Detected pickle protocol:UserWarning"),
 ]
 
@@ -96,7 +97,8 @@ def test_meta_gradient_matches_central_differences_and_autograd(steps):
     for j in range(len(flat)):
         e = torch.zeros_like(flat)
         e[j] = h
-        fd[j] = (problem.evaluate(unflatten(flat + e, theta))[0] - problem.evaluate(unflatten(flat - e, theta))[0]) / (2 * h)
+        up, down = problem.evaluate(unflatten(flat + e, theta))[0], problem.evaluate(unflatten(flat - e, theta))[0]
+        fd[j] = (up - down) / (2 * h)
     scale = float(fd.abs().max())
     assert scale > 1e-3
     assert torch.allclose(g, fd, atol=1e-7 * max(1.0, scale), rtol=1e-6), (g - fd).abs().max()
@@ -296,6 +298,39 @@ def test_short_horizon_meta_training_runs_full_iterations_within_budget(n40):
     assert agent.trainer.adapt_steps_used <= 200 and len(curve) >= 3
 
 
+def test_under_the_harness_meters_steps_match_and_adaptation_continues_across_chunks(n40):
+    budget = pytest.importorskip("uavbench.bench.budget")
+    train, test, _ = n40
+    agent = MLDRLAgent(I=2, W=2, hidden=16, seed=4)
+    meter = budget.StepMeter("pretrain", 700)
+    with budget.metering(meter):
+        agent.pretrain(train, budget.EnvFactory(meter), 700)
+    assert meter.used == agent.trainer.total_steps <= 700 and meter.violation is None
+    import copy
+
+    meta_before = {k: v.clone() for k, v in agent.trainer.theta.items()}
+    spare = copy.deepcopy(agent)  # the harness adapts a fresh copy per test task
+    agent = copy.deepcopy(agent)
+    ameter = budget.StepMeter("adapt", 0)
+    env = budget.adaptation_env(test, ameter)
+    chunks = []
+    for cap in (1400, 2800):  # two chunks, as the harness adapts
+        ameter.limit = cap
+        before = ameter.used
+        with budget.metering(ameter):
+            points = agent.adapt(env, cap - ameter.used)
+        assert ameter.used <= cap and ameter.violation is None and points
+        assert points[0]["env_steps"] == before  # the session's own count agrees with the harness's meter
+        chunks.append(points)
+    first, points = chunks
+    assert points[0]["batch"] == len(first)  # the second chunk continued the first
+    assert len(agent.learning_curve) == len(first) + len(points)
+    other = agent.adapt(make_task(TASK, "test", 1), 1400)  # another task: a new adaptation from theta
+    assert other[0]["batch"] == 0 and other[0]["env_steps"] == 0
+    assert all(torch.equal(agent.trainer.theta[k], meta_before[k]) for k in meta_before)  # adapting keeps theta
+    assert all(torch.equal(spare.trainer.theta[k], meta_before[k]) for k in meta_before)
+
+
 # ----------------------------------------------------------------------------- checkpoints, config
 @pytest.fixture(scope="module")
 def trained(n40, tmp_path_factory):
@@ -399,5 +434,10 @@ def test_config_presets_validation_and_registry():
     assert "mldrl" in list_agents()
     agent = make_agent("mldrl", tier="quick", seed=3)
     assert isinstance(agent, MLDRLAgent) and agent.config.I == 4 and agent.config.seed == 3
+    from uavbench.agents.registry import agent_spec
+    import inspect
+
+    names = inspect.signature(agent_spec("mldrl").factory).parameters  # the harness passes seed, tier by name
+    assert {"seed", "tier"} <= set(names)
     with pytest.raises(RuntimeError, match="no policy"):
         agent.act(np.zeros((1, 841), dtype=np.float32))

@@ -110,7 +110,7 @@ class AoIParallelEnv(ParallelEnv):
         for agent in actions:
             if agent not in self._index:
                 raise ValueError(f"unknown agent {agent!r} in actions; agents are {self.possible_agents}")
-        ready = session.sim.ready[0]
+        ready = session.ready
         for k, agent in enumerate(self.possible_agents):
             if agent in actions:
                 value = check_action(actions[agent], agent)
@@ -123,7 +123,7 @@ class AoIParallelEnv(ParallelEnv):
         done = session.done
         agents = self.agents
         observations = {a: obs[k].copy() for k, a in enumerate(agents)}
-        rewards = {a: float(session.last_reward[k]) for k, a in enumerate(agents)}
+        rewards = dict(zip(agents, session.last_reward))
         terminations = {a: done for a in agents}
         truncations = {a: False for a in agents}
         infos = {a: session.info(k) for k, a in enumerate(agents)}

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from ..core.dynamics import BatchedSim
 from ..core.grid import cell_centres
 
-__all__ = ["TrajectoryRecorder", "draw_frame", "save_trajectory_png"]
+__all__ = ["FrameRenderer", "TrajectoryRecorder", "draw_frame", "save_trajectory_png"]
 
 UAV_COLOURS = ("tab:red", "tab:blue", "tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:pink", "tab:olive")
 

@@ -12,10 +12,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..core import kernel as K
 from ..core.dynamics import BatchedSim
 from ..core.observe import make_observer
 from .config import Scenario
-from .render import FrameRenderer, TrajectoryRecorder, save_trajectory_png
+from .render import FrameRenderer, save_trajectory_png
 
 __all__ = ["SimSession", "episode_stats", "check_action"]
 
@@ -64,28 +65,46 @@ class SimSession:
         self.scenario = scenario
         self.sim = BatchedSim([scenario.positions], scenario.params, n_uavs=scenario.n_uavs)
         self.observer = make_observer(self.sim, scenario.obs_mode)
-        self.recorder = TrajectoryRecorder(scenario.n_uavs, trail_length)
+        self.trail_length = trail_length
         self.full_path: list[list[int]] = [[] for _ in range(scenario.n_uavs)]
         self._renderer: FrameRenderer | None = None
         self._actions = np.zeros((1, scenario.n_uavs), dtype=np.int64)
         self.started = False
+        self._done = False
         self.last_dt = 0.0
-        self.last_reward = np.zeros(scenario.n_uavs)
-        self.last_oob = np.zeros(scenario.n_uavs, dtype=bool)
+        self.last_reward: list[float] = [0.0] * scenario.n_uavs
+        self.last_oob: list[bool] = [False] * scenario.n_uavs
+        self._ready: list[bool] = [True] * scenario.n_uavs
+        self._shared: dict[str, float] = {}
 
     @property
     def done(self) -> bool:
-        return bool(self.sim.terminated[0])
+        """Whether the episode has terminated (the last epoch reached or passed T)."""
+        return self._done
 
     def reset(self) -> NDArray[np.float32]:
         self.sim.reset()
         self.started = True
+        self._done = False
+        k = self.scenario.n_uavs
+        self._shared = {"t": 0.0, "dt": 0.0, "avg_aoi": 0.0, "max_aoi": 0.0}
         self.last_dt = 0.0
-        self.last_reward[:] = 0.0
-        self.last_oob[:] = False
-        self.recorder.clear(self.sim)
+        self.last_reward = [0.0] * k
+        self.last_oob = [False] * k
+        self._ready = [True] * k
         self.full_path = [[int(c)] for c in self.sim.uav_cell[0]]
         return self.observer()[0]
+
+    @property
+    def ready(self) -> list[bool]:
+        """Which UAVs decide at the current epoch."""
+        return self._ready
+
+    @property
+    def trails(self) -> list[list[int]]:
+        """The last `trail_length` cells of every UAV's path (the whole path when None)."""
+        n = self.trail_length
+        return [path if n is None else path[-n:] for path in self.full_path]
 
     def step(self, actions: NDArray[np.int64]) -> NDArray[np.float32]:
         """Advance by one decision epoch with already checked actions (K,)."""
@@ -94,30 +113,31 @@ class SimSession:
         if self.done:
             raise RuntimeError("step() called after the episode terminated (t >= T): call reset()")
         self._actions[0] = actions
-        result = self.sim.step(self._actions, validate=False)
-        self.last_dt = float(result.dt[0])
-        self.last_reward = result.reward[0].copy()
-        self.last_oob = result.out_of_bounds[0].copy()
-        self.recorder.record(self.sim)
-        for k, cell in enumerate(self.sim.uav_cell[0]):
-            if self.full_path[k][-1] != cell:
-                self.full_path[k].append(int(cell))
+        sim = self.sim
+        result = sim.step(self._actions, validate=False)
+        state = sim._env_f[0].tolist()
+        t = state[K.ENV_T]
+        # One snapshot per step, as Python scalars, shared by every agent's info.
+        self._shared = {"t": t, "dt": state[K.ENV_DT], "avg_aoi": t - state[K.ENV_SUM_GEN] / sim.n_sensors,
+                        "max_aoi": t - state[K.ENV_MIN_GEN]}
+        self._done = bool(sim.terminated[0])
+        self.last_dt = self._shared["dt"]
+        self.last_reward = result.reward[0].tolist()
+        self.last_oob = result.out_of_bounds[0].tolist()
+        self._ready = sim.ready[0].tolist()
+        for path, cell in zip(self.full_path, sim.uav_cell[0].tolist()):
+            if path[-1] != cell:
+                path.append(cell)
         return self.observer()[0]
 
     def info(self, k: int) -> dict[str, Any]:
-        sim = self.sim
-        ready = bool(sim.ready[0, k])
-        info: dict[str, Any] = {
-            "t": float(sim.t[0]),
-            "dt": self.last_dt,
-            "avg_aoi": float(sim.avg_aoi[0]),
-            "max_aoi": float(sim.max_aoi[0]),
-            "out_of_bounds": bool(self.last_oob[k]),
-            "ready": ready,
-            "action_mask": _READY_MASK.copy() if ready else _BUSY_MASK.copy(),
-        }
+        ready = self._ready[k]
+        info: dict[str, Any] = dict(self._shared)
+        info["out_of_bounds"] = self.last_oob[k]
+        info["ready"] = ready
+        info["action_mask"] = _READY_MASK.copy() if ready else _BUSY_MASK.copy()
         if self.done:
-            info["episode"] = episode_stats(sim)
+            info["episode"] = episode_stats(self.sim)
         return info
 
     # ------------------------------------------------------------------ pictures
@@ -132,15 +152,15 @@ class SimSession:
         if self._renderer is None:
             self._renderer = FrameRenderer(human=render_mode == "human")
         if render_mode == "human":
-            self._renderer.show(self.sim, self.recorder.trails, title)
+            self._renderer.show(self.sim, self.trails, title)
             return None
-        return self._renderer.rgb(self.sim, self.recorder.trails, title)
+        return self._renderer.rgb(self.sim, self.trails, title)
 
     def save_trajectory(self, path: str, title: str | None = None, *, full: bool = True) -> None:
         """Save a PNG of the current state with the whole path flown (or the recent trail)."""
         if not self.started:
             raise RuntimeError("save_trajectory() called before reset()")
-        trails = self.full_path if full else self.recorder.trails
+        trails = self.full_path if full else self.trails
         save_trajectory_png(path, self.sim, trails, title)
 
     def close(self) -> None:

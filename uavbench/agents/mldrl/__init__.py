@@ -35,11 +35,17 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def make_mldrl_agent(**config: Any):
-    """MLDRL (Xiao et al.): MAML-TRPO meta-learned MLP policy, adapted to a new task by policy gradient."""
+def make_mldrl_agent(*, tier: str | None = None, seed: int | None = None, **config: Any):
+    """MLDRL (Xiao et al.): MAML-TRPO meta-learned MLP policy, adapted to a new task by policy gradient.
+
+    `tier` picks the preset (`MLDRLConfig.for_tier`) and `seed` the seed: the harness passes both
+    by name. Other keywords are `MLDRLAgent`'s (config, param_overrides, MLDRLConfig fields).
+    """
     from .agent import MLDRLAgent
 
-    return MLDRLAgent(**config)
+    if seed is not None:
+        config["seed"] = seed
+    return MLDRLAgent(tier=tier, **config)
 
 
 def _register() -> None:

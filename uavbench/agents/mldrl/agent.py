@@ -25,7 +25,7 @@ from ..base import Agent, AgentContext
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from .config import MLDRLConfig
 from .network import Params, mlp_dense
-from .trainer import MLDRLTrainer
+from .trainer import AdaptSession, MLDRLTrainer
 
 __all__ = ["MLDRLAgent"]
 
@@ -59,14 +59,16 @@ class MLDRLAgent(Agent):
         fields = {f.name for f in dataclasses.fields(MLDRLConfig)}
         unknown = sorted(set(hyper) - fields)
         if unknown:
-            raise TypeError(f"unknown MLDRL hyperparameter(s) {unknown}; accepted: {sorted(fields)}")
+            raise TypeError(f"unknown MLDRL hyperparameter(s) {unknown}; accepted: config, tier, param_overrides and "
+                            f"the MLDRLConfig fields {sorted(fields)}")
         self.config = base.replace(**hyper) if hyper else base
         self.param_overrides = dict(param_overrides or {})
         self.trainer: MLDRLTrainer | None = None
         self._policy: Params | None = None
+        self._session: AdaptSession | None = None
         self._rng = np.random.default_rng(self.config.seed)
         self.learning_curve: list[dict[str, Any]] = []
-        """The curve of the last `adapt` (one dict per adaptation batch, see trainer.CurvePoint)."""
+        """The curve of the current adaptation session (one dict per batch, see trainer.CurvePoint)."""
         self.history: list[dict[str, Any]] = []
         """One dict per meta-iteration of `pretrain` (trainer.IterationLog)."""
 
@@ -104,40 +106,76 @@ class MLDRLAgent(Agent):
         for t in tasks[1:]:
             if self._params(t) != params:
                 raise ValueError("all train tasks must share their SystemParams (one family variant)")
-        layouts = [np.asarray(t.layout(phase), dtype=np.float64) for t in tasks for phase in self.config.pretrain_phases]
+        layouts = [np.asarray(t.layout(phase), dtype=np.float64)
+                   for t in tasks for phase in self.config.pretrain_phases]
         trainer = self._ensure_trainer(_obs_dim(layouts[0], params), params)
         trainer.env_params = params
         trainer.pretrain(layouts, int(budget_steps))
+        self._session = None
         self.history = [dataclasses.asdict(log) for log in trainer.history]
         self._policy = trainer.theta
         return self.history
 
     def adapt(self, env: Any, budget_steps: int) -> list[dict[str, Any]]:
-        """Adapt from the meta-parameters to a new task within `budget_steps` env steps; returns the curve.
+        """Adapt to a new task within `budget_steps` more env steps; returns this call's curve points.
 
-        `env` is a `uavbench.tasks.Task` (its post-disaster layout, `config.adapt_batch` copies) or
-        an `AoIVectorEnv` (all its copies form each batch). Without pretrain/load it adapts from a
-        random initialisation (plain policy gradient).
+        `env` is a `uavbench.tasks.Task` (its post-disaster layout), the harness's adaptation env
+        (its `make(kind="vector", ...)` gives the batches' env, on the same budget), an
+        `AoIVectorEnv` (all its copies form each batch) or another single-UAV uavbench env (its
+        layout). The first call on a task starts from the meta-parameters; further calls on the
+        same task continue that adaptation (the harness adapts in chunks and evaluates between
+        them); another task starts afresh from the meta-parameters. Without pretrain/load it
+        adapts from a random initialisation (plain policy gradient).
         """
+        key, make_vec = self._adaptation_target(env)
+        session = self._session
+        if session is None or session.key != key:
+            vec = make_vec()
+            obs_dim = int(vec.single_observation_space.shape[0])
+            trainer = self._ensure_trainer(obs_dim, getattr(vec, "unwrapped", vec).params)
+            session = trainer.new_session()
+            session.key, session.env = key, vec
+            self._session = session
+        _, points = self.trainer.adapt(session.env, int(budget_steps), session)
+        self._policy = session.theta
+        self.learning_curve = [c.to_dict() for c in session.curve]
+        return [c.to_dict() for c in points]
+
+    def _adaptation_target(self, target: Any) -> tuple[Any, Callable[[], Any]]:
+        """(key of the task, a function making the vector env of the adaptation batches)."""
         from ...envs import AoIVectorEnv
 
-        if isinstance(env, AoIVectorEnv):
-            vec = env
-        elif hasattr(env, "after") and hasattr(env, "params"):
-            params = self._params(env)
-            vec = AoIVectorEnv(self.config.adapt_batch, layouts=[env.after] * self.config.adapt_batch, params=params,
-                               autoreset_mode="same_step")
+        b = self.config.adapt_batch
+        base = getattr(target, "unwrapped", target)
+        if hasattr(target, "after") and hasattr(target, "params") and hasattr(target, "layout"):  # a Task
+            params = self._params(target)
+            layout = np.asarray(target.after, dtype=np.float64)
+            make = lambda: AoIVectorEnv(b, layouts=[layout] * b, params=params,  # noqa: E731
+                                        autoreset_mode="same_step")
+        elif isinstance(base, AoIVectorEnv):
+            layout, params = np.asarray(base.scenario.positions), base.params
+            make = lambda: target  # noqa: E731
+        elif getattr(base, "scenario", None) is not None:
+            scenario = base.scenario
+            if scenario.n_uavs != 1:
+                raise ValueError(f"MLDRL is a single-UAV agent; this env has K = {scenario.n_uavs} UAVs")
+            layout, params = np.asarray(scenario.positions), scenario.params
+            if hasattr(target, "make"):  # the harness's adaptation env: more envs on the same budget
+                make = lambda: target.make(kind="vector", num_envs=b, autoreset_mode="same_step")  # noqa: E731
+            else:
+                make = lambda: AoIVectorEnv(b, layouts=[layout] * b, params=params,  # noqa: E731
+                                            autoreset_mode="same_step")
         else:
-            raise TypeError(f"adapt takes a uavbench Task or an AoIVectorEnv, got {type(env).__name__}")
-        obs_dim = int(vec.single_observation_space.shape[0])
-        trainer = self._ensure_trainer(obs_dim, vec.params)
-        theta, curve = trainer.adapt(vec, int(budget_steps))
-        self._policy = theta
-        self.learning_curve = [c.to_dict() for c in curve]
-        return self.learning_curve
+            raise TypeError(f"adapt takes a uavbench Task or a uavbench env (AoIEnv, AoIVectorEnv, parallel_env), "
+                            f"got {type(target).__name__}")
+        key = (layout.tobytes(), tuple(sorted(params.to_dict().items())))
+        return key, make
 
     def reset(self, context: AgentContext) -> None:
-        return None
+        if context.obs_mode != "paper":
+            raise ValueError(f"MLDRL acts on the paper observation, got obs_mode={context.obs_mode!r}")
+        if context.n_uavs != 1:
+            raise ValueError(f"MLDRL is a single-UAV agent; this batch has K = {context.n_uavs} UAVs")
 
     def act(self, obs: NDArray[np.float32], context: AgentContext | None = None) -> NDArray[np.int64]:
         """Actions for (B, obs_dim) -> (B,) or (B, 1, obs_dim) -> (B, 1) observations (greedy or sampled)."""
@@ -205,7 +243,8 @@ class MLDRLAgent(Agent):
                 if t is None:
                     raise CheckpointError(f"{path}: tensor {group}/{k} is missing")
                 if tuple(t.shape) != tuple(ref.shape):
-                    raise CheckpointError(f"{path}: tensor {group}/{k} has shape {tuple(t.shape)}, expected {tuple(ref.shape)}")
+                    raise CheckpointError(f"{path}: tensor {group}/{k} has shape {tuple(t.shape)}, "
+                                          f"expected {tuple(ref.shape)}")
                 out[k] = t.to(device=trainer.device, dtype=trainer.dtype)
             groups[group] = out
         extra = sorted(set(tensors) - {f"{g}/{k}" for g, like in expected.items() for k in like})

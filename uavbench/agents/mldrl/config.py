@@ -101,7 +101,8 @@ class MLDRLConfig:
             raise ValueError(f"MLDRLConfig.ls_ratio must be in (0, 1), got {self.ls_ratio!r}")
         phases = tuple(self.pretrain_phases)
         if not phases or any(p not in _PHASES for p in phases) or len(set(phases)) != len(phases):
-            raise ValueError(f"MLDRLConfig.pretrain_phases must be distinct entries of {_PHASES}, got {self.pretrain_phases!r}")
+            raise ValueError(f"MLDRLConfig.pretrain_phases must be distinct entries of {_PHASES}, "
+                             f"got {self.pretrain_phases!r}")
         object.__setattr__(self, "pretrain_phases", phases)
         if self.act_mode not in _ACT_MODES:
             raise ValueError(f"MLDRLConfig.act_mode must be one of {_ACT_MODES}, got {self.act_mode!r}")

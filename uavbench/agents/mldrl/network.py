@@ -9,10 +9,11 @@ An exact shortcut for the first layer. The paper observation is
 `[AoI_i / T (N), (c_j - p) / L (2J), (T - t) / T (1)]`: its 2J offsets are an affine function of
 the UAV's position p alone, `offsets = k - (p_x, p_y, p_x, p_y, ...) / L` with `k` the cell centres
 over L. So `W1 @ obs + b1 = W1' @ z + b1'` with the code `z = [AoI / T, (T - t) / T, p_x / L, p_y / L]`
-(N + 3 numbers instead of N + 2J + 1), `W1' = [W1[:, dense], -sum_j W1[:, x_j], -sum_j W1[:, y_j]]`
-and `b1' = b1 + W1[:, offsets] @ k`. The network keeps the paper's parameters (W1 over the full
-observation, what checkpoints hold and `mlp_dense` uses); `ObsCodec` turns observations into codes
-and the trainer works on codes: 7x fewer first-layer inputs and 7x less memory per stored state.
+(N + 3 numbers instead of N + 2J + 1), `W1' = [W1[:, AoI], W1[:, T - t], -sum_j W1[:, x_j],
+-sum_j W1[:, y_j]]` and `b1' = b1 + W1[:, offsets] @ k`. The network keeps the paper's parameters
+(W1 over the full observation, what checkpoints hold and `mlp_dense` uses); `ObsCodec` turns
+observations into codes and the trainer works on codes: 7x fewer first-layer inputs and 7x less
+memory per stored state.
 `ObsCodec.identity(obs_dim)` is the plain MLP over any observation (the code is the observation).
 """
 
@@ -27,7 +28,7 @@ import torch
 from numpy.typing import NDArray
 from torch import Tensor
 
-__all__ = ["ObsCodec", "Params", "init_mlp", "prepare", "apply_prepared", "mlp", "mlp_dense", "grouped_weights",
+__all__ = ["ObsCodec", "Params", "init_mlp", "prepare", "mlp", "mlp_dense", "grouped_weights",
            "grouped_mlp",
            "log_probs", "categorical_kl", "n_params"]
 
@@ -158,11 +159,6 @@ def prepare(params: Params, codec_t: dict[str, Any]) -> Params:
     pos = off.reshape(w1.shape[0], -1, 2).sum(1)  # (H, 2): sum_j W1[:, x_j], sum_j W1[:, y_j]
     return {"w1": torch.cat([head, tail, -pos], 1), "b1": params["b1"] + off @ codec_t["centres"],
             "w2": params["w2"], "b2": params["b2"], "w3": params["w3"], "b3": params["b3"]}
-
-
-def apply_prepared(prep: Params, code: Tensor) -> Tensor:
-    """Network output (..., out) of prepared parameters on codes (..., code_dim)."""
-    return mlp_dense(prep, code)
 
 
 def mlp(params: Params, codec_t: dict[str, Any], code: Tensor) -> Tensor:

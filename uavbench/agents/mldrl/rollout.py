@@ -2,12 +2,12 @@
 
 All I x W trajectories of a meta-iteration run in ONE vector env (copy c belongs to task c // W)
 and every step makes one batched forward over all copies (with one parameter set per task when
-the tasks' policies differ, vmapped). Copies end at different steps: a copy that terminated is
-masked out (the env resets it and keeps stepping it, its data is ignored) until the last copy
-ends, so every copy contributes exactly one episode. Every step of the vector env counts
-`num_envs` env steps (the tier convention), masked copies included; `max_steps` truncates the
-rollout early so that a budget is never exceeded (truncated copies are bootstrapped by the value
-function in GAE).
+the tasks' policies differ: batched matmuls, `network.grouped_mlp`). Copies end at different
+steps: a copy that terminated is masked out (the env resets it and keeps stepping it, its data
+is ignored) until the last copy ends, so every copy contributes exactly one episode. Every step
+of the vector env counts `num_envs` env steps (the tier convention), masked copies included;
+`max_steps` truncates the rollout early so that a budget is never exceeded (truncated copies are
+bootstrapped by the value function in GAE).
 """
 
 from __future__ import annotations

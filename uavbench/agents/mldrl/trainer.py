@@ -13,7 +13,8 @@ One meta-iteration (`MLDRLTrainer.meta_iteration`):
 Adaptation (`MLDRLTrainer.adapt`): from the meta-parameters, repeat the inner update rule: batches
 of `adapt_batch` episodes of the new task, one (or `adapt_grad_steps`) gradient step(s) of eq. 19
 with `adapt_step_size` per batch, the value function fitted on every batch; the learning curve
-holds the mean return and J of every batch (the policy before that batch's update).
+holds the mean return and J of every batch (the policy before that batch's update). An
+`AdaptSession` carries an adaptation across calls (the harness adapts in chunks).
 
 Budgets count env steps, `num_envs` per vector-env step (copies already finished included), and
 are never exceeded: when a full meta-iteration (at most 2 I W (ceil(T / (phi + l/v)) + 1) steps) or
@@ -25,6 +26,7 @@ budget smaller than one iteration, e.g. the smoke tier's, still trains).
 
 from __future__ import annotations
 
+import copy
 import math
 from collections import defaultdict
 from dataclasses import dataclass, field
@@ -43,7 +45,7 @@ from .rollout import Rollout, collect, gae, max_episode_steps
 from .timing import clock
 from .value import ValueFunction
 
-__all__ = ["MLDRLTrainer", "IterationLog", "CurvePoint", "TIMER_KEYS"]
+__all__ = ["MLDRLTrainer", "AdaptSession", "IterationLog", "CurvePoint", "TIMER_KEYS"]
 
 #: The parts of a meta-iteration whose time is reported.
 TIMER_KEYS = ("rollout_sim", "rollout_net", "value", "inner_step", "meta_gradient", "cg_fvp", "line_search")
@@ -115,7 +117,8 @@ class MLDRLTrainer:
         self.codec_t = self.codec.tensors(self.device, self.dtype)
         self.gen = torch.Generator().manual_seed(config.seed)
         self.rng = np.random.default_rng(config.seed)
-        self.theta: Params = init_mlp(obs_dim, config.hidden, 4, 0.01, gen=self.gen, dtype=self.dtype, device=self.device)
+        self.theta: Params = init_mlp(obs_dim, config.hidden, 4, 0.01, gen=self.gen, dtype=self.dtype,
+                                      device=self.device)
         self.value = ValueFunction(obs_dim, config.hidden, self.codec_t, lr=config.value_lr, epochs=config.value_epochs,
                                    minibatch=config.value_minibatch, gen=self.gen, dtype=self.dtype, device=self.device)
         self.history: list[IterationLog] = []
@@ -259,7 +262,8 @@ class MLDRLTrainer:
         self.history.append(log)
         return log
 
-    def pretrain(self, layouts: Sequence[NDArray[np.float64]], budget_steps: int, *, callback=None) -> list[IterationLog]:
+    def pretrain(self, layouts: Sequence[NDArray[np.float64]], budget_steps: int, *,
+                 callback=None) -> list[IterationLog]:
         """Meta-train on the pool `layouts` until `budget_steps` env steps (or M iterations) are spent."""
         cfg = self.cfg
         budget = int(budget_steps)
@@ -284,31 +288,44 @@ class MLDRLTrainer:
         return logs
 
     # ------------------------------------------------------------------ adaptation
-    def adapt(self, env, budget_steps: int, theta: Params | None = None) -> tuple[Params, list[CurvePoint]]:
-        """Adapt from `theta` (default: the meta-parameters) on the copies of `env` within `budget_steps`.
+    def new_session(self) -> "AdaptSession":
+        """An adaptation starting from the meta-parameters and the pre-trained value function."""
+        return AdaptSession(theta={k: v.detach().clone() for k, v in self.theta.items()},
+                            value={k: v.clone() for k, v in self.value.state().items()},
+                            value_opt=copy.deepcopy(self.value.opt.state_dict()))
 
-        Every batch is one episode in each of the env's copies (or fewer steps where the budget
-        truncates it), then `adapt_grad_steps` steps of eq. 19. Returns the adapted parameters and
-        the learning curve. The trainer's meta-parameters and value function are not changed.
+    def adapt(self, env, budget_steps: int,
+              session: "AdaptSession | None" = None) -> tuple["AdaptSession", list[CurvePoint]]:
+        """Adapt on the copies of the vector env `env` within `budget_steps` env steps.
+
+        Continues `session` (default: a new one from the meta-parameters), so that an adaptation
+        can run in several calls (the harness adapts in chunks and evaluates between them). Every
+        batch is one episode in each of the env's copies (fewer steps where the budget truncates
+        it), then `adapt_grad_steps` steps of eq. 19. Returns the session (its `theta` is the
+        adapted policy) and this call's curve points. The meta-parameters and the pre-trained value
+        function are not changed.
         """
         cfg = self.cfg
         budget = int(budget_steps)
         if budget < 0:
             raise ValueError(f"budget_steps must be >= 0, got {budget_steps!r}")
-        theta = {k: v.detach().clone() for k, v in (self.theta if theta is None else theta).items()}
-        saved_value = {k: v.clone() for k, v in self.value.state().items()}
-        saved_opt = self.value.opt.state_dict()
+        session = self.new_session() if session is None else session
+        pretrained = ({k: v.clone() for k, v in self.value.state().items()}, copy.deepcopy(self.value.opt.state_dict()))
+        self.value.load_state(session.value)
+        self.value.opt.load_state_dict(session.value_opt)
+        theta = session.theta
         b = env.num_envs
-        full = max_episode_steps(env.params)
-        used, curve = 0, []
+        full = max_episode_steps(getattr(env, "unwrapped", env).params)
+        used, points = 0, []
         try:
             while True:
                 cap = min(full, (budget - used) // b)
-                if cap < 1 or (curve and cap < full // 4):
+                if cap < 1 or (points and cap < full // 4):
                     break  # nothing fits, or only a stub of a batch after full ones
                 ro = self._collect(env, self._shared_policy(theta), cap)
-                curve.append(CurvePoint(len(curve), used, int(np.isfinite(ro.ep_return).sum()), _nanmean(ro.ep_return),
-                                        _nanmean(ro.ep_J), float(ro.partial_return.mean())))
+                points.append(CurvePoint(len(session.curve) + len(points), session.env_steps + used,
+                                         int(np.isfinite(ro.ep_return).sum()), _nanmean(ro.ep_return),
+                                         _nanmean(ro.ep_J), float(ro.partial_return.mean())))
                 used += ro.env_steps
                 adv, ret = self._advantages(ro)
                 self._fit_value(ro, ret)
@@ -316,8 +333,33 @@ class MLDRLTrainer:
                 with torch.no_grad():
                     theta = adapt_one(theta, self.codec_t, batch, cfg.adapt_step_size, cfg.adapt_grad_steps, True)
         finally:
-            self.value.load_state(saved_value)
-            self.value.opt.load_state_dict(saved_opt)
+            session.value = {k: v.clone() for k, v in self.value.state().items()}
+            session.value_opt = copy.deepcopy(self.value.opt.state_dict())
+            self.value.load_state(pretrained[0])
+            self.value.opt.load_state_dict(pretrained[1])
         assert used <= budget
+        session.theta = theta
+        session.env_steps += used
+        session.curve.extend(points)
         self.adapt_steps_used = used
-        return theta, curve
+        return session, points
+
+
+@dataclass
+class AdaptSession:
+    """The state of one adaptation (one new task), carried across `MLDRLTrainer.adapt` calls."""
+
+    theta: Params
+    """The adapted policy parameters so far."""
+    value: dict[str, Tensor]
+    """The value function's parameters (refitted on every adaptation batch)."""
+    value_opt: dict[str, Any]
+    """Its Adam state."""
+    env_steps: int = 0
+    """Env steps of adaptation so far."""
+    curve: list[CurvePoint] = field(default_factory=list)
+    """Every batch so far."""
+    key: Any = None
+    """What identifies the task (set by the agent)."""
+    env: Any = None
+    """The vector env the batches run in (set by the agent)."""
