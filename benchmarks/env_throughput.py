@@ -12,8 +12,7 @@ from __future__ import annotations
 
 import os
 
-for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+from _common import pin_to_one_core  # sets the single-thread env first
 
 import argparse
 import platform
@@ -22,15 +21,6 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
-
-
-def pin_to_one_core() -> str:
-    try:
-        core = sorted(os.sched_getaffinity(0))[0]
-        os.sched_setaffinity(0, {core})
-        return f"pinned to core {core}"
-    except (AttributeError, OSError):
-        return "not pinned"
 
 
 def rate(step_once: Callable[[], int], seconds: float) -> float:

@@ -1,8 +1,13 @@
 #!/usr/bin/env bash
-# The main job: install what is needed, then run the quick benchmark on the default tasks.
+# The main job: install what is needed, then the quick benchmark on the default task
+# (every registered reference on uavbench/paper-v0, protocol v0, tier quick): it prints the
+# leaderboard table and writes out/leaderboards/ (Markdown, plots, HTML) and trajectory pictures.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 . .venv/bin/activate
 export MPLBACKEND=Agg
-python -m uavbench.demo --out out/demo "$@"
+uavbench run --tier quick --store out/results.sqlite --out out "$@"
+for agent in tour greedy-max-aoi; do
+  uavbench render "$agent" --task uavbench/paper-v0 --out out/render
+done

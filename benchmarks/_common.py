@@ -1,0 +1,27 @@
+"""What the benchmark scripts share: one thread per numeric library, and pinning to one core.
+
+Importing this module sets OMP/MKL/OpenBLAS/Numba to one thread (unless already set), so a script
+must import it before numpy, torch or numba. The scripts run as `python benchmarks/<script>.py`,
+which puts this directory on sys.path: `from _common import pin_to_one_core`.
+"""
+
+from __future__ import annotations
+
+import os
+
+__all__ = ["THREAD_VARS", "pin_to_one_core"]
+
+THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS")
+
+for _var in THREAD_VARS:
+    os.environ.setdefault(_var, "1")
+
+
+def pin_to_one_core() -> str:
+    """Pin this process to the first core it may run on; says which, or "not pinned"."""
+    try:
+        core = sorted(os.sched_getaffinity(0))[0]
+        os.sched_setaffinity(0, {core})
+        return f"pinned to core {core}"
+    except (AttributeError, OSError):
+        return "not pinned"
