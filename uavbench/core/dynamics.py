@@ -208,17 +208,25 @@ class BatchedSim:
             raise ValueError(f"action of UAV {k} in env {b} must be in 0..3, got {a[b, k]}")
         return a
 
+    def _refuse(self) -> None:
+        raise RuntimeError(
+            f"step() called on env(s) {np.flatnonzero(self.needs_reset).tolist()[:8]} that need reset(): "
+            "call reset() first, and again after an episode has terminated"
+        )
+
     def step(self, actions: ArrayLike, *, validate: bool = True) -> StepResult:
         """Apply the actions (B, K) of ready UAVs and advance every copy to its next epoch."""
-        if self.needs_reset.any():
-            raise RuntimeError(
-                f"step() called on env(s) {np.flatnonzero(self.needs_reset).tolist()[:8]} that need reset(): "
-                "call reset() first, and again after an episode has terminated"
-            )
-        a = self.validate_actions(actions) if validate else np.asarray(actions, dtype=np.int64)
-        K.step_kernel(
+        if validate:
+            if self.needs_reset.any():
+                self._refuse()
+            a = self.validate_actions(actions)
+        else:
+            a = np.asarray(actions, dtype=np.int64)
+        stepped = K.step_kernel(
             a, self._neighbour, self._cell_sensors, self._cell_sched, self._cell_hover, self.gen_time,
             self._env_f, self._env_i, self._env_b, self._uav_f, self._uav_i, self._uav_b, self._consts,
         )
+        if not stepped:
+            self._refuse()
         return self._result
 

@@ -42,7 +42,11 @@ def step_kernel(
     uav_b,          # (B, K, 3) bool per-UAV flags
     consts,         # (7,) float64 N, J, phi + l/v, T, eps1, eps2, e
 ):
+    """Advance every copy to its next decision epoch; False (and nothing done) if one needs a reset."""
     n_envs, n_uavs = actions.shape
+    for b in range(n_envs):  # refuse to step at all while a copy needs a reset
+        if env_b[b, ENV_NEEDS_RESET]:
+            return False
     cmax = cell_sensors.shape[2]
     n_sensors = int(consts[N_SENSORS])
     n_cells = int(consts[N_CELLS])
@@ -158,3 +162,4 @@ def step_kernel(
             env_b[b, ENV_NEEDS_RESET] = True
         env_f[b, ENV_DT] = t1 - t0
         env_f[b, ENV_T] = t1
+    return True

@@ -122,7 +122,8 @@ class AoIParallelEnv(ParallelEnv):
         obs = session.step(self._actions)
         done = session.done
         agents = self.agents
-        observations = {a: obs[k].copy() for k, a in enumerate(agents)}
+        obs = obs.copy()  # one copy of the reused buffer; the agents' observations are views of it
+        observations = dict(zip(agents, obs))
         rewards = dict(zip(agents, session.last_reward))
         terminations = {a: done for a in agents}
         truncations = {a: False for a in agents}

@@ -26,6 +26,8 @@ _BUSY_MASK = np.zeros(4, dtype=np.int8)
 
 def check_action(action: Any, who: str) -> int:
     """Return `action` as an int in 0..3, or raise a TypeError/ValueError naming `who`."""
+    if type(action) is int and 0 <= action <= 3:  # the common case, first
+        return action
     if isinstance(action, np.ndarray):
         if action.shape not in ((), (1,)):
             raise ValueError(f"action of {who} must be a single integer in 0..3, got an array of shape {action.shape}")
