@@ -146,8 +146,8 @@ def metering(meter: StepMeter) -> Iterator[StepMeter]:
 
 
 # --------------------------------------------------------------------------------- wrappers
-class _Budgeted:
-    """Read-outs of the budget every metered env has."""
+class _BudgetReadouts:
+    """Read-outs of the budget every metered env, and the env factory, has."""
 
     _meter: StepMeter
 
@@ -164,6 +164,10 @@ class _Budgeted:
     @property
     def steps_left(self) -> int:
         return self._meter.left
+
+
+class _Budgeted(_BudgetReadouts):
+    """A metered env: its steps are refused once the phase is closed or over."""
 
     def _check_open(self) -> None:
         """Refuse (a violation) unless this env's phase is the one running now."""
@@ -247,7 +251,7 @@ def _tasks_of(task: Any) -> list[Any]:
     return tasks
 
 
-class EnvFactory:
+class EnvFactory(_BudgetReadouts):
     """`env_factory(task, phase="before", *, kind="parallel", num_envs=None, obs_mode=None)`: a metered env.
 
     `task` is one of the train tasks handed to `pretrain` (any `uavbench.tasks.Task`) or, for
@@ -260,18 +264,6 @@ class EnvFactory:
     def __init__(self, meter: StepMeter, obs_mode: str = "paper") -> None:
         self._meter = meter
         self._obs_mode = obs_mode
-
-    @property
-    def budget_steps(self) -> int:
-        return self._meter.limit
-
-    @property
-    def steps_used(self) -> int:
-        return self._meter.used
-
-    @property
-    def steps_left(self) -> int:
-        return self._meter.left
 
     def __call__(self, task: Any, phase: str = "before", *, kind: str = "parallel", num_envs: int | None = None,
                  obs_mode: str | None = None, **kwargs: Any) -> Any:
