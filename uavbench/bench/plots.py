@@ -46,12 +46,12 @@ def _save(fig, path: Path) -> Path:
 
 
 def _colour(i: int, row: "AgentRow") -> Any:
-    """Orange for submissions; the references cycle through tab10 without its orange."""
+    """Orange for submissions; the references cycle through tab20 without its oranges (18 colours)."""
     import matplotlib as mpl
 
     if row.submission:
         return _SUBMISSION_COLOUR
-    palette = [c for k, c in enumerate(mpl.colormaps["tab10"].colors) if k != 1]
+    palette = [c for k, c in enumerate(mpl.colormaps["tab20"].colors) if k not in (2, 3)]
     return palette[i % len(palette)]
 
 
