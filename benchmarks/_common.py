@@ -8,8 +8,9 @@ which puts this directory on sys.path: `from _common import pin_to_one_core`.
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
-__all__ = ["THREAD_VARS", "pin_to_one_core"]
+__all__ = ["THREAD_VARS", "pin_to_one_core", "emit_table"]
 
 THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS")
 
@@ -25,3 +26,11 @@ def pin_to_one_core() -> str:
         return f"pinned to core {core}"
     except (AttributeError, OSError):
         return "not pinned"
+
+
+def emit_table(table: str, out: Path | None) -> None:
+    """Print a markdown table and, when `out` is given, also write it there."""
+    print(table)
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(table + "\n")

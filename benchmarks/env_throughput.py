@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import os
 
-from _common import pin_to_one_core  # sets the single-thread env first
+from _common import emit_table, pin_to_one_core  # sets the single-thread env first
 
 import argparse
 import platform
@@ -149,11 +149,7 @@ def main() -> None:
     ]
     for name, value in rows:
         lines.append(f"| {name} | {value:,.0f} | {value / peer:,.1f} |")
-    table = "\n".join(lines)
-    print(table)
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(table + "\n")
+    emit_table("\n".join(lines), args.out)
 
 
 if __name__ == "__main__":

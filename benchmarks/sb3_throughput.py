@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import os
 
-from _common import pin_to_one_core  # sets the single-thread env first
+from _common import emit_table, pin_to_one_core  # sets the single-thread env first
 
 import argparse
 import platform
@@ -109,11 +109,7 @@ def main() -> None:
         "|---|---:|---:|---:|",
     ]
     lines += [f"| {n} | {a:,.0f} | {b:,.0f} | {c:,.0f} |" for n, a, b, c in rows]
-    table = "\n".join(lines)
-    print(table)
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(table + "\n")
+    emit_table("\n".join(lines), args.out)
 
 
 if __name__ == "__main__":

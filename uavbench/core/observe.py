@@ -26,6 +26,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from .channel import upload_time_s
 from .dynamics import BatchedSim
 from .grid import cell_centres
 
@@ -43,8 +44,6 @@ def paper_obs_size(n_sensors: int, n_cells: int, n_uavs: int) -> int:
 def aoi_obs_high(sim: BatchedSim) -> float:
     """Upper bound of AoI / T: no AoI exceeds the clock, which stops at most one move past T."""
     p = sim.params
-    from .channel import upload_time_s
-
     corner = upload_time_s(np.hypot(p.cell_side_m / 2, p.cell_side_m / 2), p)
     longest_move = p.move_time_s + sim.n_sensors * float(corner) * 1.01
     return float(np.float32(1.0 + longest_move / p.horizon_s) * np.float32(1.0001))
