@@ -172,14 +172,19 @@ def test_smoke_end_to_end(trained, name):
     assert [p.steps for p in curve][0] == 0 and len(curve) == 3
     assert curve[-1].steps == run["adapt_spy"]
     assert all(np.isfinite(p.eval_J) and p.eval_J > 0 for p in curve)
-    # greedy actions in both shapes
+    # actions in both shapes (without a context, a sampling agent is a function of the observations)
     obs = _obs_batch(SINGLE)
     a = agent.act(obs)
     assert a.shape == (5,) and a.dtype == np.int64 and ((a >= 0) & (a <= 3)).all()
     assert np.array_equal(agent.act(obs[:, None, :]), a[:, None])
-    # the harness's evaluation runs it, and agrees with the curve's last point (after the last update)
     result = evaluate(agent, SINGLE, "test", 0, episodes=1, bound=False)
-    assert result.mean("J") == pytest.approx(curve[-1].eval_J, rel=1e-12)
+    if agent.act_mode == "greedy":
+        # the harness's evaluation agrees with the curve's last point (after the last update)
+        assert result.mean("J") == pytest.approx(curve[-1].eval_J, rel=1e-12)
+    else:
+        # sampled with the harness's seeded generator: the same seed gives the same episode
+        again = evaluate(agent, SINGLE, "test", 0, episodes=1, bound=False)
+        assert result.mean("J") == again.mean("J") and np.isfinite(result.mean("J"))
 
 
 def test_transfer_restarts_from_pretrained_weights_on_each_new_task(trained):

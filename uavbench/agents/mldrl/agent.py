@@ -66,7 +66,6 @@ class MLDRLAgent(Agent):
         self.trainer: MLDRLTrainer | None = None
         self._policy: Params | None = None
         self._session: AdaptSession | None = None
-        self._rng = np.random.default_rng(self.config.seed)
         self.learning_curve: list[dict[str, Any]] = []
         """The curve of the current adaptation session (one dict per batch, see trainer.CurvePoint)."""
         self.history: list[dict[str, Any]] = []
@@ -197,7 +196,8 @@ class MLDRLAgent(Agent):
         if self.config.act_mode == "greedy":
             a = logits.argmax(-1)
         else:
-            rng = context.rng if context is not None else self._rng
+            # without a context: a generator of the seed made afresh, so act() is a function of obs
+            rng = context.rng if context is not None else np.random.default_rng(self.config.seed)
             gumbel = -np.log(-np.log(np.clip(rng.random(logits.shape), 1e-300, 1.0)))
             a = (logits + gumbel).argmax(-1)
         a = a.astype(np.int64)

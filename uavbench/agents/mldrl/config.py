@@ -65,8 +65,12 @@ class MLDRLConfig:
     """Gradient steps per adaptation batch; None: n_inner_steps."""
     task_chunk: int = 0
     """Tasks processed together (vmapped) in the inner and meta steps; 0: all I at once (more memory)."""
-    act_mode: str = "greedy"
-    """How `act` picks actions: "greedy" (argmax of the policy) or "sample" (seeded sampling)."""
+    act_mode: str = "sample"
+    """How `act` picks actions: "sample" (seeded draws from the policy, the default: its argmax
+    gets stuck in loops, docs/baselines.md "Training reward") or "greedy" (argmax)."""
+    train_reward: str = "aoi_drop"
+    """What the rollouts are rewarded with: "aoi_drop" (J-aligned, default) or "paper" (eq. 14);
+    `uavbench.agents.training_reward`. The env's reward and the scores are unaffected."""
     device: str = "cpu"
     """Torch device: "cpu", "cuda", "cuda:1", ... (nothing assumes a GPU)."""
     dtype: str = "float32"
@@ -106,6 +110,9 @@ class MLDRLConfig:
         object.__setattr__(self, "pretrain_phases", phases)
         if self.act_mode not in _ACT_MODES:
             raise ValueError(f"MLDRLConfig.act_mode must be one of {_ACT_MODES}, got {self.act_mode!r}")
+        from ..training_reward import check_train_reward
+
+        check_train_reward(self.train_reward, "MLDRLConfig.train_reward")
         if self.dtype not in _DTYPES:
             raise ValueError(f"MLDRLConfig.dtype must be one of {_DTYPES}, got {self.dtype!r}")
         if not isinstance(self.device, str) or not self.device:

@@ -21,6 +21,7 @@ import torch
 from numpy.typing import NDArray
 from torch import Tensor
 
+from ..training_reward import TrainingReward
 from .network import ObsCodec
 from .timing import clock
 
@@ -66,10 +67,13 @@ class Rollout:
 
 
 def collect(env, codec: ObsCodec, policy: Callable[[Tensor], Tensor], *, max_steps: int,
-            gen: torch.Generator, device: torch.device, dtype: torch.dtype, greedy: bool = False) -> Rollout:
+            gen: torch.Generator, device: torch.device, dtype: torch.dtype, greedy: bool = False,
+            train_reward: str = "paper", params=None) -> Rollout:
     """Run every copy of `env` (an AoIVectorEnv, autoreset "same_step") for one episode.
 
     `policy(codes (B, code_dim)) -> logits (B, 4)` is called once per step under no_grad.
+    `rew` holds the `train_reward` (`uavbench.agents.training_reward`); `ep_return` is always
+    the env's eq. 14 return and `ep_J` its J. `params`: the env's SystemParams (default: its own).
     Stops when every copy has terminated or after `max_steps` steps.
     """
     b = env.num_envs
@@ -83,6 +87,7 @@ def collect(env, codec: ObsCodec, policy: Callable[[Tensor], Tensor], *, max_ste
     ep_return = np.full(b, np.nan)
     ep_j = np.full(b, np.nan)
     ret = np.zeros(b)
+    shaper = TrainingReward(train_reward, params if params is not None else env.unwrapped.params, b)
     sim_time = net_time = 0.0
     t0 = clock()
     obs, _ = env.reset()
@@ -109,8 +114,8 @@ def collect(env, codec: ObsCodec, policy: Callable[[Tensor], Tensor], *, max_ste
         t2 = clock()
         steps += 1
         valid[t] = active
-        rew[t] = np.where(active, r, 0.0)
-        ret += rew[t]
+        rew[t] = np.where(active, shaper(r, info, term), 0.0)
+        ret += np.where(active, r, 0.0)
         length += active
         ended = term & active
         if ended.any():

@@ -148,7 +148,8 @@ class MLDRLTrainer:
         return AoIVectorEnv(len(layouts), layouts=list(layouts), params=self.env_params, autoreset_mode="same_step")
 
     def _collect(self, env, policy, max_steps: int) -> Rollout:
-        return collect(env, self.codec, policy, max_steps=max_steps, gen=self.gen, device=self.device, dtype=self.dtype)
+        return collect(env, self.codec, policy, max_steps=max_steps, gen=self.gen, device=self.device, dtype=self.dtype,
+                       train_reward=self.cfg.train_reward, params=self.env_params)
 
     # ------------------------------------------------------------------ advantages, task batches
     def _advantages(self, ro: Rollout) -> tuple[NDArray[np.float32], NDArray[np.float32]]:

@@ -29,6 +29,7 @@ from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 from stable_baselines3 import A2C, DQN, PPO
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
+from stable_baselines3.common.vec_env import VecNormalize
 from stable_baselines3.dqn.policies import DQNPolicy
 
 from ...core.params import SystemParams
@@ -118,6 +119,9 @@ class SB3Agent(Agent):
         self._session: dict[str, Any] | None = None
         self._resume: tuple[bytes, dict[str, th.Tensor]] | None = None
         self._arch: tuple[tuple[int, ...], str] = (self._configs["adapt"].net_arch, self._configs["adapt"].activation)
+        self.act_mode = str(self._configs["adapt"].own["act_mode"])
+        if self.act_mode == "sample" and algo == "dqn":
+            raise ValueError("act_mode='sample' needs a policy distribution; DQN acts greedily on its Q-values")
         self.curve: list[CurvePoint] = []
         self.history: dict[str, Any] = {"pretrain_steps": 0, "pretrain_tasks": [], "adapt_steps": 0,
                                         "adapt_task": None}
@@ -157,11 +161,12 @@ class SB3Agent(Agent):
         return dict(cfg.sb3_kwargs)
 
     # ------------------------------------------------------------------ envs (fleet overrides)
-    def _make_env(self, layouts: Sequence[ArrayLike], params: SystemParams, n_uavs: int, n_envs: int):
+    def _make_env(self, layouts: Sequence[ArrayLike], params: SystemParams, n_uavs: int, n_envs: int,
+                  train_reward: str = "paper"):
         if n_uavs != 1:
             raise ValueError(f"{self.name} drives one UAV; this task has K = {n_uavs}: use the parameter-shared "
                              "fleet agents 'ppo-shared' / 'tlppo-shared' (uavbench.agents.sb3.SharedPPOAgent)")
-        return AoISB3VecEnv(layouts, params, n_envs=n_envs)
+        return AoISB3VecEnv(layouts, params, n_envs=n_envs, train_reward=train_reward)
 
     def _evaluator(self, layout: NDArray[np.float64], params: SystemParams, n_uavs: int) -> Callable[[], Evaluation]:
         """One deterministic episode of the current policy on `layout`: (return, J)."""
@@ -169,18 +174,27 @@ class SB3Agent(Agent):
 
         def evaluate() -> tuple[float, float]:
             obs, _ = env.reset()
+            rng = np.random.default_rng([self.seed, 0x5EED])  # each evaluation: a function of the policy
             total = 0.0
             while True:
-                obs, reward, terminated, _, info = env.step(self._predict(obs))
+                obs, reward, terminated, _, info = env.step(self._predict(obs, rng))
                 total += float(reward[0])
                 if terminated[0]:
                     return total, float(info["episode"]["J"][0])
 
         return evaluate
 
-    def _predict(self, obs: NDArray[np.float32]) -> NDArray[np.int64]:
-        actions, _ = self._policy.predict(obs, deterministic=True)
-        return np.asarray(actions, dtype=np.int64).reshape(len(obs))
+    def _predict(self, obs: NDArray[np.float32], rng: np.random.Generator | None = None) -> NDArray[np.int64]:
+        """Actions of the current policy: its argmax, or (act_mode "sample") a draw seeded by `rng`."""
+        if self.act_mode == "greedy":
+            actions, _ = self._policy.predict(obs, deterministic=True)
+            return np.asarray(actions, dtype=np.int64).reshape(len(obs))
+        with th.no_grad():
+            x = th.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device)
+            logits = self._policy.get_distribution(x).distribution.logits.double().cpu().numpy()
+        rng = np.random.default_rng(self.seed) if rng is None else rng
+        gumbel = -np.log(-np.log(np.clip(rng.random(logits.shape), 1e-300, 1.0)))
+        return (logits + gumbel).argmax(-1).astype(np.int64).reshape(len(obs))
 
     # ------------------------------------------------------------------ models and policies
     def _make_model(self, cfg: SB3Config, env: Any, budget: int, n_uavs: int):
@@ -197,7 +211,9 @@ class SB3Agent(Agent):
             # PPO warns when the rollout is not a multiple of the minibatch: the last one is smaller.
             warnings.filterwarnings("ignore", message=".*mini-batch size.*")
             warnings.filterwarnings("ignore", message=".*not a multiple of.*")
-            model = _CLASSES[self.algo](policy, env, seed=self.seed, device=self.device, verbose=self.verbose,
+            model_env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=float(kwargs.get("gamma", 0.99))) \
+                if cfg.own["normalize_reward"] else env
+            model = _CLASSES[self.algo](policy, model_env, seed=self.seed, device=self.device, verbose=self.verbose,
                                         policy_kwargs=self._policy_kwargs(cfg), **kwargs)
         if self.algo == "dqn":
             steps = cfg.own.get("exploration_steps")
@@ -256,7 +272,8 @@ class SB3Agent(Agent):
             # first adaptation, so that the zero-shot point of a control is defined (no step taken).
             if tasks and all(isinstance(t, Task) for t in tasks):
                 cfg = self._configs["adapt"]
-                env = self._make_env([tasks[0].before], tasks[0].params, tasks[0].n_uavs, 1)
+                env = self._make_env([tasks[0].before], tasks[0].params, tasks[0].n_uavs, 1,
+                                     cfg.own["train_reward"])
                 model = self._make_model(cfg, env, 4096, tasks[0].n_uavs)  # budget only sizes buffers
                 self._policy, self._arch = model.policy, (cfg.net_arch, cfg.activation)
                 self._obs_dim, self._n_uavs = self._obs_dim_of(env), tasks[0].n_uavs
@@ -270,7 +287,7 @@ class SB3Agent(Agent):
                 raise ValueError(f"train tasks must share N, K and the system parameters; {t!r} differs from "
                                  f"{tasks[0]!r}")
         cfg = self._configs["pretrain"]
-        env = self._make_env([t.before for t in tasks], params, n_uavs, cfg.n_envs)
+        env = self._make_env([t.before for t in tasks], params, n_uavs, cfg.n_envs, cfg.own["train_reward"])
         model = self._make_model(cfg, env, budget, n_uavs)
         callback = self._train(model, env, budget, None, cfg)
         self._session, self._resume = None, None
@@ -332,7 +349,7 @@ class SB3Agent(Agent):
         if self.transfer and self._pretrained is None:
             raise RuntimeError(f"{self.name} adapts pre-trained weights: call pretrain() first, or load() a "
                                "pre-trained checkpoint")
-        train_env = self._make_env([layout], params, n_uavs, cfg.n_envs)
+        train_env = self._make_env([layout], params, n_uavs, cfg.n_envs, cfg.own["train_reward"])
         obs_dim = self._obs_dim_of(train_env)
         if self.transfer and obs_dim != self._obs_dim:
             train_env.close()
@@ -358,22 +375,26 @@ class SB3Agent(Agent):
             raise ValueError(f"{self.name} acts on the paper observation, got obs_mode={context.obs_mode!r}")
 
     def act(self, obs: NDArray[np.float32], context: AgentContext | None = None) -> NDArray[np.int64]:
-        """Greedy actions: (B, obs_dim) -> (B,), or (B, K, obs_dim) -> (B, K) as the harness calls it."""
+        """Actions (greedy, or sampled with `context.rng` when act_mode is "sample"): (B, obs_dim) ->
+        (B,), or (B, K, obs_dim) -> (B, K) as the harness calls it."""
         self._require_policy()
+        # Without a context, a sampling agent draws from a generator of its seed made afresh, so
+        # that act() stays a function of the observations (the harness always passes its context).
+        rng = context.rng if context is not None else np.random.default_rng(self.seed)
         x = np.asarray(obs, dtype=np.float32)
         if x.ndim == 3:
             b, k, d = x.shape
             if k != 1:
                 raise ValueError(f"{self.name} drives one UAV, got observations of K = {k} UAVs")
-            return self._act_flat(x[:, 0]).reshape(b, 1)
+            return self._act_flat(x[:, 0], rng).reshape(b, 1)
         if x.ndim != 2:
             raise ValueError(f"obs must be (B, obs_dim) or (B, K, obs_dim), got shape {x.shape}")
-        return self._act_flat(x)
+        return self._act_flat(x, rng)
 
-    def _act_flat(self, x: NDArray[np.float32]) -> NDArray[np.int64]:
+    def _act_flat(self, x: NDArray[np.float32], rng: np.random.Generator | None = None) -> NDArray[np.int64]:
         if x.shape[-1] != self._obs_dim:
             raise ValueError(f"{self.name} was trained on observations of size {self._obs_dim}, got {x.shape[-1]}")
-        return self._predict(x)
+        return self._predict(x, rng)
 
     def _require_policy(self) -> None:
         if self._policy is None:

@@ -42,6 +42,10 @@ OWN_KEYS: dict[str, str] = {
     "gae_lambda_per_move": "fleet PPO: GAE lambda per own move; SB3's per-epoch lambda is its K-th root",
     "exploration_steps": "DQN: env steps over which epsilon decays (absolute: chunked adaptation keeps one schedule)",
     "curve_points": "evaluations along the adaptation (the learning curve), the zero-shot one included",
+    "train_reward": "what the agent trains on: 'aoi_drop' (J-aligned, default) or 'paper' (eq. 14); "
+                    "uavbench.agents.training_reward",
+    "normalize_reward": "scale training rewards by a running std of the discounted return (SB3 VecNormalize)",
+    "act_mode": "how act() picks actions: 'greedy' (argmax) or 'sample' (from the policy, seeded by the harness)",
 }
 #: SB3 constructor arguments that the agent sets itself and a config file may not.
 _RESERVED = {"self", "policy", "env", "seed", "device", "verbose", "policy_kwargs", "_init_setup_model",
@@ -188,4 +192,11 @@ def load_config(
     if activation not in ("tanh", "relu"):
         raise ValueError(f"{path}: activation must be 'tanh' or 'relu', got {activation!r}")
     own = {k: merged.pop(k) for k in list(merged) if k in OWN_KEYS}
+    from ..training_reward import check_train_reward
+
+    check_train_reward(own.setdefault("train_reward", "aoi_drop"), f"{path}: train_reward")
+    if own.setdefault("act_mode", "greedy") not in ("greedy", "sample"):
+        raise ValueError(f"{path}: act_mode must be 'greedy' or 'sample', got {own['act_mode']!r}")
+    if not isinstance(own.setdefault("normalize_reward", False), bool):
+        raise ValueError(f"{path}: normalize_reward must be true or false, got {own['normalize_reward']!r}")
     return SB3Config(data["algo"], tier, phase, bool(transfer), n_envs, net_arch, activation, merged, own, str(path))

@@ -43,7 +43,11 @@ class SharedPPOAgent(SB3Agent):
     def _policy_kwargs(self, cfg: SB3Config) -> dict[str, Any]:
         return {**super()._policy_kwargs(cfg), "features_extractor_class": DropReadyFlag}
 
-    def _make_env(self, layouts: Sequence[ArrayLike], params: SystemParams, n_uavs: int, n_envs: int):
+    def _make_env(self, layouts: Sequence[ArrayLike], params: SystemParams, n_uavs: int, n_envs: int,
+                  train_reward: str = "paper"):
+        if train_reward != "paper":
+            raise ValueError(f"{self.name} trains on the env's per-UAV reward (train_reward='paper'); the "
+                             f"AoI-drop reward is implemented for single-UAV agents only, got {train_reward!r}")
         return FleetSB3VecEnv(layouts, params, n_uavs=n_uavs, n_envs=n_envs)
 
     def _obs_dim_of(self, env: Any) -> int:

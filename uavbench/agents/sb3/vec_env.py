@@ -27,6 +27,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from ...core.params import SystemParams
 from ...envs.single import AoIEnv
 from ...envs.vector import AoIVectorEnv
+from ..training_reward import TrainingReward
 
 __all__ = ["LayoutPool", "AoISB3VecEnv", "EpisodeStatsWrapper", "make_dummy_vec_env"]
 
@@ -74,6 +75,9 @@ class AoISB3VecEnv(VecEnv):
       params: the `SystemParams` of the layouts (e.g. `task.params`).
       n_envs: number of copies (default: `len(layouts)`).
       obs_mode: "paper" (default) or "grid".
+      train_reward: the reward handed to SB3: "paper" (the env's eq. 14, the default here) or
+        "aoi_drop" (`uavbench.agents.training_reward`). Episode returns `r` in the infos are
+        always the env's eq. 14 returns, whatever the agent trains on.
 
     `decisions` counts env steps (one per copy per `step`: every copy's UAV decides at every
     epoch); `max_decisions_per_step` (= `n_envs`) is what one `step` adds.
@@ -86,6 +90,7 @@ class AoISB3VecEnv(VecEnv):
         *,
         n_envs: int | None = None,
         obs_mode: str = "paper",
+        train_reward: str = "paper",
     ) -> None:
         self.pool = LayoutPool(layouts)
         n = len(self.pool) if n_envs is None else int(n_envs)
@@ -104,6 +109,7 @@ class AoISB3VecEnv(VecEnv):
         self._ret = np.zeros(n)
         self._len = np.zeros(n, dtype=np.int64)
         self._finished = np.zeros(n, dtype=bool)  # copies that terminated since the last rotation
+        self.training_reward = TrainingReward(train_reward, params, n)
         self.decisions = 0
         self.max_decisions_per_step = n
 
@@ -120,6 +126,7 @@ class AoISB3VecEnv(VecEnv):
         self._ret[:] = 0.0
         self._len[:] = 0
         self._finished[:] = False
+        self.training_reward.reset()
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -129,6 +136,7 @@ class AoISB3VecEnv(VecEnv):
         obs, rewards, terminated, _, info = self.venv.step(self._actions)
         self.decisions += self.num_envs
         self._ret += rewards
+        train_rewards = self.training_reward(rewards, info, terminated)
         self._len += 1
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         dones = terminated.copy()
@@ -140,7 +148,7 @@ class AoISB3VecEnv(VecEnv):
             self._finished |= terminated
             if self.cycling and self._finished.all():
                 obs = self._rotate(obs, terminated, infos, dones)
-        return obs, rewards.astype(np.float32), dones, infos
+        return obs, train_rewards, dones, infos
 
     def _episode(self, i: int, stats: dict[str, Any]) -> dict[str, Any]:
         out = {"r": float(self._ret[i]), "l": int(self._len[i])}
@@ -159,6 +167,7 @@ class AoISB3VecEnv(VecEnv):
         self.venv.close()
         self._build(self.pool.next_block(self.num_envs))
         self._finished[:] = False
+        self.training_reward.reset()
         self.rotations += 1
         new_obs, _ = self.venv.reset()
         return new_obs
