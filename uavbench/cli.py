@@ -282,8 +282,9 @@ def _submit(args: argparse.Namespace) -> int:
 def add_submit_command(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "submit", help="run a third-party agent in the sandbox and file it on the leaderboard",
-        description="Run the protocol on AGENT in a sandboxed process (memory, CPU and wall-clock limits, writes "
-                    "confined to its run folder where Linux allows), write leaderboards/submissions/NAME/ and "
+        description="Run the protocol on AGENT, the agent in a sandboxed process (memory, CPU and wall-clock limits, "
+                    "writes confined to its run folder where Linux allows) and its evaluations and scores in this "
+                    "one, write leaderboards/submissions/NAME/ and "
                     "re-render the leaderboard. Exit status: 0 all runs ok, 1 filed with failed runs, 2 rejected. "
                     "See docs/submit.md.")
     p.add_argument("agent", metavar="AGENT", help="path/to/file.py:Class, package.module:Class or an entry point name")
@@ -300,9 +301,9 @@ def add_submit_command(subparsers: Any) -> None:
     p.add_argument("--timeout", type=float, default=3600.0, help="wall-clock limit of the sandbox, s (default: 3600)")
     p.add_argument("--cpu-s", type=int, default=None, help="CPU-time limit, s (default: twice --timeout)")
     p.add_argument("--run-timeout", type=float, default=None,
-                   help="seconds one phase may take inside the sandbox (default: --timeout)")
+                   help="seconds one phase of the agent may take (default: --timeout)")
     p.add_argument("--executor", choices=("local", "inline"), default="local",
-                   help="local: each job in its own process inside the sandbox (default); inline: the sandbox's")
+                   help="recorded only: every job's agent runs in a sandboxed process of its own")
     p.add_argument("--force", action="store_true", help="replace a submission of the same name")
     p.add_argument("--no-render", action="store_true", help="do not re-render the leaderboard")
     p.add_argument("--keep-run", action="store_true", help="keep the sandbox's run folder in the submission")

@@ -11,7 +11,9 @@ The envs the harness hands out (`EnvFactory`, `adaptation_env`) are thin wrapper
 the budget's read-outs and refuse to be stepped once their phase is over.
 
 Not covered (docs/protocol.md, "Budgets"): stepping in another process or thread pool that
-outlives the phase, or calling the Numba kernel directly; the submission sandbox closes those.
+outlives the phase, or calling the Numba kernel directly. The meters count in the agent's own
+process, so they are best effort for third-party code; what a submission's scores cannot
+escape is that its evaluations run in the harness (split.py).
 """
 
 from __future__ import annotations

@@ -1,5 +1,7 @@
 """Where jobs run: `local` (a pool of worker processes), `ray` (a Ray cluster), `inline` (here).
 
+(Third-party agents use a fourth, `split.SplitExecutor`: the agent sandboxed, the job here.)
+
 Every executor runs `protocol.run_job` for each job and records what the job itself cannot:
 
 - a *timeout*: a phase (building the agent, pre-training, one test task's adaptation and

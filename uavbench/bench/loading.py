@@ -28,7 +28,7 @@ from typing import Any, Callable
 
 from ..agents.base import Agent
 
-__all__ = ["AgentFactory", "load_agent", "ENTRY_POINT_GROUP"]
+__all__ = ["AgentFactory", "DescribedAgent", "load_agent", "ENTRY_POINT_GROUP"]
 
 #: The entry-point group third-party packages register their agents in.
 ENTRY_POINT_GROUP = "uavbench.agents"
@@ -82,6 +82,31 @@ class AgentFactory:
                     if k in params and params[k].kind in (inspect.Parameter.KEYWORD_ONLY,
                                                           inspect.Parameter.POSITIONAL_OR_KEYWORD)}
         return self(**accepted)
+
+
+def _elsewhere(**_: Any) -> Agent:
+    raise RuntimeError("this agent lives in its own process: build it there (uavbench.bench.remote)")
+
+
+@dataclass(frozen=True)
+class DescribedAgent(AgentFactory):
+    """An agent known here only by what its own (sandboxed) process described: it is never imported here."""
+
+    described_name: str = ""
+    described_privileged: bool = False
+
+    @property
+    def name(self) -> str:
+        return self.described_name or self.ref
+
+    @property
+    def privileged(self) -> bool | None:
+        return self.described_privileged
+
+    @classmethod
+    def of(cls, ref: str, kind: str, source: str, load_ref: str, name: str, privileged: bool) -> "DescribedAgent":
+        """A description of `ref` (its factory refuses to build here)."""
+        return cls(ref, kind, _elsewhere, source, load_ref, name, bool(privileged))
 
 
 def _sha256_file(path: Path) -> str:

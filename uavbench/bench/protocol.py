@@ -6,36 +6,36 @@
 A *cell* is (agent, task variant, test index, seed); a *job* is the cells of one (agent,
 variant, seed): the agent is pre-trained once on the variant's train tasks and a fresh copy
 of it is adapted and evaluated on each test task (docs/protocol.md). `run_job` runs one job
-in the current process and yields its events; the executors (executors.py) decide where jobs
-run and record what they saw from outside (timeouts, crashed processes).
+with its agent in a host (host.py: this process, or a sandboxed process of its own for
+third-party code, remote.py) and yields its events; the executors (executors.py, split.py)
+decide where jobs run and record what they saw from outside (timeouts, crashed processes).
 """
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import importlib
 import importlib.util
-import random
-import sys
 import time
-import traceback
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import TYPE_CHECKING, Any, Callable, Iterator
 
 import numpy as np
 
-from ..agents.base import Agent
 from ..agents.evaluate import EvalResult, evaluate, task_bound
 from ..agents.random_agent import RandomAgent
-from .budget import BudgetExceeded, EnvFactory, StepMeter, adaptation_env, metering
-from .loading import AgentFactory, load_agent
+from .budget import BudgetExceeded
+from .host import AgentHost, LocalHost, TrainTasks, one_line, tb_tail
+from .loading import AgentFactory, DescribedAgent, load_agent
 from .records import (PROTOCOL, RunRecord, cell_config, config_hash, eval_seed, git_commit, manifest_hash,
                       package_versions, run_id_of, utc_now)
 from .store import DEFAULT_STORE, Store
 from .tiers import Tier, get_tier
+
+if TYPE_CHECKING:
+    from .executors import _Executor
 
 __all__ = ["Cell", "Job", "TrainTasks", "run_job", "run_protocol", "plan_cells", "failure_record", "DEFAULT_TASK"]
 
@@ -90,37 +90,6 @@ class Job:
         return cls(**data)
 
 
-class TrainTasks(Sequence):
-    """The train tasks of a variant, built on first access (there may be hundreds)."""
-
-    def __init__(self, task_id: str) -> None:
-        from ..tasks import n_tasks
-
-        self.task_id = task_id
-        self._n = n_tasks(task_id, "train")
-        self._cache: dict[int, Any] = {}
-
-    def __len__(self) -> int:
-        return self._n
-
-    def __getitem__(self, i):  # type: ignore[override]
-        if isinstance(i, slice):
-            return [self[j] for j in range(*i.indices(self._n))]
-        if isinstance(i, bool) or not isinstance(i, (int, np.integer)):
-            raise TypeError(f"train task index must be an int, got {type(i).__name__}")
-        j = int(i) + self._n if i < 0 else int(i)
-        if not 0 <= j < self._n:
-            raise IndexError(f"train task {i} out of range (there are {self._n})")
-        if j not in self._cache:
-            from ..tasks import make_task
-
-            self._cache[j] = make_task(self.task_id, "train", j)
-        return self._cache[j]
-
-    def __repr__(self) -> str:
-        return f"TrainTasks({self.task_id!r}, n={self._n})"
-
-
 # ------------------------------------------------------------------------------------ records
 def _spec_fields(task_id: str) -> tuple[str, str]:
     from ..tasks import task_spec
@@ -161,33 +130,7 @@ def failure_record(job: Job, cell: Cell, status: str, reason: str, *, wall_s: fl
     return _record(job, cell, status, reason, wall_s=wall_s)
 
 
-def _one_line(exc: BaseException) -> str:
-    text = str(exc).strip().splitlines()
-    return f"{type(exc).__name__}: {text[0] if text else ''}".rstrip(": ")[:500]
-
-
-def _tb_tail(limit: int = 4000) -> str:
-    return traceback.format_exc()[-limit:]
-
-
 # ------------------------------------------------------------------------------------ one job
-def _seed_everything(seed: int) -> None:
-    random.seed(seed)
-    np.random.seed(seed % 2**32)
-    torch = sys.modules.get("torch")
-    if torch is not None:
-        torch.manual_seed(seed)
-
-
-def _limit_threads(threads: int) -> None:
-    torch = sys.modules.get("torch")
-    if torch is not None:
-        try:
-            torch.set_num_threads(threads)
-        except RuntimeError:  # pragma: no cover - torch refuses after its pool started
-            pass
-
-
 def _chunk_bounds(tier: Tier) -> list[int]:
     """Cumulative adaptation allowance at the end of each chunk (curve_points - 1 chunks)."""
     if tier.curve_points < 2 or tier.adapt_steps <= 0:
@@ -228,83 +171,64 @@ def _phase(name: str, index: int | None = None, *, deadline: bool = False) -> di
 
 
 def run_job(job: Job, *, on_progress: Callable[[str, int, int], None] | None = None,
-            threads: int = 1) -> Iterator[dict[str, Any]]:
-    """Run one job here; yields {"type": "phase", ...} events and one {"type": "record"} per cell.
+            threads: int = 1, host: AgentHost | None = None) -> Iterator[dict[str, Any]]:
+    """Run one job, its agent in `host` (default: a `LocalHost`, this process); yields {"type": "phase", ...}
+    events and one {"type": "record"} per cell.
 
-    Never raises for what the agent does: every exception of the agent's code becomes a
-    failed (or, for `BudgetExceeded`, a violation) record. `on_progress(phase, used, limit)`
-    reports env steps. A "phase" event with `deadline=True` starts a new timeout period.
+    The evaluations, scores and records are made here whatever the host. Never raises for what
+    the agent does: every exception of the agent's code becomes a failed (or, for
+    `BudgetExceeded`, a violation) record; only a host that loses its process raises
+    (`remote.AgentProcessLost`, a BaseException). `on_progress(phase, used, limit)` reports env
+    steps. A "phase" event with `deadline=True` starts a new timeout period.
     """
     tier = get_tier(job.tier)
     cells = list(job.cells)
+    host = host if host is not None else LocalHost()
     job_t0 = time.perf_counter()
     yield _phase("build", deadline=True)
     try:
-        _seed_everything(job.seed)
-        for module in job.preload:
-            importlib.import_module(module)
-        factory: AgentFactory = load_agent(job.load_ref)
-        agent: Agent = factory.make(seed=job.seed, tier=tier.name)
-        _limit_threads(threads)
-        _seed_everything(job.seed)
+        host.build(job, threads)
     except (Exception, SystemExit) as exc:
-        tb = _tb_tail()
+        tb = tb_tail(exc)
         for cell in cells:
-            yield {"type": "record", "record": _record(job, cell, "failed", f"build: {_one_line(exc)}", tb=tb,
+            yield {"type": "record", "record": _record(job, cell, "failed", f"build: {one_line(exc)}", tb=tb,
                                                        wall_s=time.perf_counter() - job_t0)}
         return
-    privileged = bool(getattr(agent, "privileged", False))
-    obs_mode = getattr(agent, "obs_mode", "paper")
+    privileged = host.privileged
 
     # 1. pre-training, once for the job
     yield _phase("pretrain", deadline=True)
-    meter = StepMeter("pretrain", tier.pretrain_steps,
-                      on_progress=(lambda u, lim: on_progress("pretrain", u, lim)) if on_progress else None)
     t0 = time.perf_counter()
-    failure: tuple[str, str, str | None] | None = None
-    try:
-        with metering(meter):
-            agent.pretrain(TrainTasks(job.task_id), EnvFactory(meter, obs_mode), tier.pretrain_steps)
-    except BudgetExceeded as exc:
-        failure = ("violation", f"pretrain: {exc}", None)
-    except (Exception, SystemExit) as exc:
-        failure = ("failed", f"pretrain: {_one_line(exc)}", _tb_tail())
-    finally:
-        meter.close()
-    if failure is None and meter.violation:
-        failure = ("violation", f"pretrain: {meter.violation} (the agent caught BudgetExceeded and went on)", None)
+    failure = host.pretrain(job.task_id, tier.pretrain_steps,
+                            (lambda u, lim: on_progress("pretrain", u, lim)) if on_progress else None)
     pretrain_s = time.perf_counter() - t0
     if failure is not None:
         for cell in cells:
             yield {"type": "record", "record": _record(
-                job, cell, failure[0], failure[1], privileged=privileged, tb=failure[2], pretrain_used=meter.used,
-                wall_s=time.perf_counter() - job_t0, timings={"pretrain_s": pretrain_s})}
+                job, cell, failure[0], failure[1], privileged=privileged, tb=failure[2],
+                pretrain_used=host.pretrain_used, wall_s=time.perf_counter() - job_t0,
+                timings={"pretrain_s": pretrain_s})}
         return
 
     # 2-3. per test task: a fresh copy of the pre-trained agent, adapted, then evaluated
     for k, cell in enumerate(cells):
         yield _phase("adapt", cell.index, deadline=True)
         try:
-            cell_agent = agent if k == len(cells) - 1 else copy.deepcopy(agent)
-        except Exception as exc:
+            host.fork(last=k == len(cells) - 1)
+        except (Exception, SystemExit) as exc:
             yield {"type": "record", "record": _record(
-                job, cell, "failed", f"copy: the pre-trained agent cannot be deep-copied: {_one_line(exc)}",
-                privileged=privileged, tb=_tb_tail(), pretrain_used=meter.used, timings={"pretrain_s": pretrain_s})}
+                job, cell, "failed", f"copy: the pre-trained agent cannot be deep-copied: {one_line(exc)}",
+                privileged=privileged, tb=tb_tail(exc), pretrain_used=host.pretrain_used,
+                timings={"pretrain_s": pretrain_s})}
             continue
-        meter.violation = None  # the pre-training itself was clean; a later misuse counts against this cell
-        yield from _run_cell(job, cell, cell_agent, tier, obs_mode, privileged, meter, pretrain_s, on_progress)
+        yield from _run_cell(job, cell, host, tier, privileged, pretrain_s, on_progress)
 
 
-def _run_cell(job: Job, cell: Cell, agent: Agent, tier: Tier, obs_mode: str, privileged: bool,
-              pretrain_meter: StepMeter, pretrain_s: float,
+def _run_cell(job: Job, cell: Cell, host: AgentHost, tier: Tier, privileged: bool, pretrain_s: float,
               on_progress: Callable[[str, int, int], None] | None) -> Iterator[dict[str, Any]]:
-    from ..tasks import make_task
-
-    pretrain_used = pretrain_meter.used
-
+    pretrain_used = host.pretrain_used
     t_cell = time.perf_counter()
     es = eval_seed(job.seed)
-    meter = StepMeter("adapt", 0, on_progress=(lambda u, lim: on_progress("adapt", u, lim)) if on_progress else None)
     curve: list[list[float]] = []
     used: list[int] = []
     times = {"pretrain_s": pretrain_s, "adapt_s": 0.0, "eval_s": 0.0}
@@ -315,24 +239,19 @@ def _run_cell(job: Job, cell: Cell, agent: Agent, tier: Tier, obs_mode: str, pri
         metrics.update(extra.pop("metrics", {}))
         return {"type": "record", "record": _record(
             job, cell, status, reason, privileged=privileged, metrics=metrics, curve=curve, curve_used=used,
-            pretrain_used=pretrain_used, adapt_used=meter.used, tb=tb, timings=times,
+            pretrain_used=pretrain_used, adapt_used=host.adapt_used, tb=tb, timings=times,
             wall_s=pretrain_s + time.perf_counter() - t_cell, **extra)}
-
-    def caught() -> str | None:
-        """A refused step the agent swallowed: over the allowance, or an env used outside its phase."""
-        return meter.violation or pretrain_meter.violation
 
     def run_eval() -> EvalResult:
         t = time.perf_counter()
         try:
-            return evaluate(agent, job.task_id, "test", cell.index, episodes=tier.eval_episodes, seed=es,
-                            phase="after", bound=False)
+            return host.evaluate(job.task_id, cell.index, tier.eval_episodes, es)
         finally:
             times["eval_s"] += time.perf_counter() - t
 
     try:
-        task = make_task(job.task_id, "test", cell.index)
-        env = adaptation_env(task, meter, obs_mode)
+        host.begin_cell(job.task_id, cell.index,
+                        (lambda u, lim: on_progress("adapt", u, lim)) if on_progress else None)
         yield _phase("eval", cell.index)
         stage = "evaluation (zero-shot)"
         result = run_eval()
@@ -342,32 +261,30 @@ def _run_cell(job: Job, cell: Cell, agent: Agent, tier: Tier, obs_mode: str, pri
         for c, cap in enumerate(bounds, 1):
             stage = f"adapt (chunk {c} of {len(bounds)})"
             yield _phase("adapt", cell.index)
-            meter.limit = cap
             t = time.perf_counter()
             try:
-                with metering(meter):
-                    agent.adapt(env, cap - meter.used)
+                host.adapt(cap)
             finally:
                 times["adapt_s"] += time.perf_counter() - t
-            if caught():
-                yield done("violation", f"{stage}: {caught()} (the agent caught BudgetExceeded and went on)")
+            if caught := host.caught():
+                yield done("violation", f"{stage}: {caught} (the agent caught BudgetExceeded and went on)")
                 return
             stage = f"evaluation (after chunk {c})"
             yield _phase("eval", cell.index)
             result = run_eval()
             curve.append([cap, result.mean("J")])
-            used.append(meter.used)
-        if caught():
-            yield done("violation", f"evaluation: {caught()} (the agent caught BudgetExceeded and went on)")
+            used.append(host.adapt_used)
+        if caught := host.caught():
+            yield done("violation", f"evaluation: {caught} (the agent caught BudgetExceeded and went on)")
             return
     except BudgetExceeded as exc:
         yield done("violation", f"{stage}: {exc}")
         return
     except (Exception, SystemExit) as exc:
-        yield done("failed", f"{stage}: {_one_line(exc)}", _tb_tail())
+        yield done("failed", f"{stage}: {one_line(exc)}", tb_tail(exc))
         return
     finally:
-        meter.close()
+        host.end_cell()
     metrics = score(result, curve, tier.adapt_steps, cell.j_bound, cell.j_random)
     yield done("ok", "", metrics=metrics, episodes=_episodes(result))
 
@@ -433,7 +350,7 @@ def run_protocol(
     tier: str = "quick",
     seeds: Sequence[int] | None = None,
     store: str | Path | Store = DEFAULT_STORE,
-    executor: str = "local",
+    executor: "str | _Executor" = "local",
     workers: int = 1,
     timeout_s: float = 3600.0,
     memory_mb: int | None = 8192,
@@ -443,6 +360,7 @@ def run_protocol(
     address: str | None = None,
     retry_failed: bool = False,
     log_dir: str | Path | None = None,
+    resolve: Callable[[str], AgentFactory] = load_agent,
 ) -> list[RunRecord]:
     """Run protocol v0 for every (agent, task, test index, seed) cell not in `store` yet; return all their records.
 
@@ -450,7 +368,9 @@ def run_protocol(
     its test tasks 0..tier.test_tasks-1 (or `indices`). `seeds`: default 0..tier.seeds-1.
     `executor`: "local" (a pool of `workers` processes, each job in its own, with `timeout_s`
     per phase and `memory_mb` of address space), "ray" (`address` of a cluster, None: a local
-    instance), or "inline" (this process; no timeout or memory limit, for debugging).
+    instance), or "inline" (this process; no timeout or memory limit, for debugging), or an
+    executor object (split.SplitExecutor). `resolve` turns a reference into its factory
+    (default `load_agent`; the split path passes what the agent's own process described).
     Cells already recorded are skipped (failed ones too, unless `retry_failed`).
     """
     from ..tasks import task_spec
@@ -477,10 +397,10 @@ def run_protocol(
         broken: list[RunRecord] = []
         for ref in dict.fromkeys(agent_refs):
             try:
-                factory: AgentFactory | None = load_agent(ref)
+                factory: AgentFactory | None = resolve(ref)
                 load_error = ""
             except Exception as exc:  # the other agents go on
-                factory, load_error = None, f"load: {_one_line(exc)}"
+                factory, load_error = None, f"load: {one_line(exc)}"
             for tid in task_ids:
                 cells = plan_cells(factory if factory is not None else ref, tid, tier_obj, seeds, per_task[tid])
                 all_ids.extend(c[2] for c in cells)
@@ -503,8 +423,9 @@ def run_protocol(
         try:
             jobs = [_with_baselines(db, job, tier_obj, ui) for job in jobs]
             if jobs:
-                runner = make_executor(executor, workers=workers, timeout_s=timeout_s, memory_mb=memory_mb,
-                                       address=address, log_dir=Path(log_dir) if log_dir else db.path.parent / "logs")
+                runner = executor if not isinstance(executor, str) else make_executor(
+                    executor, workers=workers, timeout_s=timeout_s, memory_mb=memory_mb, address=address,
+                    log_dir=Path(log_dir) if log_dir else db.path.parent / "logs")
                 runner.run(jobs, db, ui)
         finally:
             ui.close()
@@ -516,8 +437,8 @@ def run_protocol(
 
 def _preload(factory: AgentFactory | None) -> tuple[str, ...]:
     """The module that defines a registered agent's factory, so a fresh process registers it too."""
-    if factory is None or factory.kind != "registered":
-        return ()
+    if factory is None or factory.kind != "registered" or isinstance(factory, DescribedAgent):
+        return ()  # a described agent is loaded by its own process, which imports what it needs
     module = getattr(factory.factory, "__module__", None)
     return (module,) if module and module != "__main__" and importlib.util.find_spec(module) else ()
 

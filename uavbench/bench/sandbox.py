@@ -1,36 +1,36 @@
 """Run untrusted agent code in a child process with limits: the submission sandbox.
 
-    >>> result = run_sandboxed(job, run_dir, Limits(memory_mb=4096, timeout_s=1800))
-    >>> result.status, result.reason, result.output      # "ok", "", the child's result.json
+    >>> child = spawn_sandboxed(run_dir, Limits(memory_mb=4096, timeout_s=1800))
+    >>> host = RemoteHost(child, ...)      # remote.py: the harness drives the agent over child.sock
 
-The child is `python -m uavbench.bench.sandbox JOB.json`, started in its own session with
+The child is `python -m uavbench.bench.sandbox JOB.json`, started in its own session; it
+holds the agent only (`agent_server.py`): the protocol, the evaluation simulator, the scores
+and the records stay in the harness's process (split.py). It runs with
 
   enforced (Linux)
     * RLIMIT_AS (address space, `memory_mb`): an allocation beyond it fails (MemoryError);
     * RLIMIT_CPU (`cpu_s`): SIGXCPU, then SIGKILL 5 s later;
     * RLIMIT_FSIZE (`file_size_mb`) and RLIMIT_CORE = 0;
-    * a wall-clock timeout (`timeout_s`): the whole process group is killed;
-    * where the kernel has Landlock (Linux >= 5.13; checked at run time, recorded in the result):
+    * a wall-clock limit (`timeout_s`, kept by the harness): the whole session is killed;
+    * where the kernel has Landlock (Linux >= 5.13; checked at run time, sent in the hello):
       no file may be created, written, removed or renamed outside the run folder (except
       /dev/null-like devices and /dev/shm, which Python's multiprocessing needs), no TCP
       bind/connect (Landlock ABI >= 4), and no signal to processes outside the sandbox
-      (ABI >= 6). Reading is not restricted.
+      (ABI >= 6); a Landlock-restricted process cannot ptrace one outside. Reading is not
+      restricted.
   arranged, not enforced
     * cwd = the run folder, HOME and TMPDIR (and the XDG, matplotlib and Numba cache folders)
-      inside it, PYTHONDONTWRITEBYTECODE=1, umask 077, a minimal environment;
-  checked afterwards
-    * the `watch` folders (the leaderboard folder, the results store, the agent's folder) are
-      compared before and after: a file created, changed or removed there is reported in
-      `outside_writes` (the caller rejects the submission).
+      inside it, PYTHONDONTWRITEBYTECODE=1, umask 077, a minimal environment; it dies with
+      the harness (PR_SET_PDEATHSIG);
+  checked afterwards (by the caller, `snapshot` / `changed_paths`)
+    * the watched folders (the leaderboard folder, the results store, the agent's folder) are
+      compared before and after: a file created, changed or removed there rejects the submission.
 
 Not enforced: the child runs as the current user (no separate uid, no container, no seccomp);
-without Landlock it can write wherever that user can (only the watched folders are checked);
-UDP and Unix-socket networking are not blocked; CPU threads are not capped (the environment
-asks for one thread per BLAS/OpenMP pool). Inside the child the agent shares the process of
-the harness, so a malicious agent could tamper with the harness's own objects there (the
-budget meter, the scores it reports); what it cannot do is change the results or store
-outside its run folder, or survive its limits. `uavbench verify` re-runs a submission to catch
-results that its code does not reproduce.
+without Landlock it can write wherever that user can (only the watched folders are checked)
+and, where the kernel's Yama setting allows, ptrace the harness; UDP and Unix-socket
+networking are not blocked; CPU threads are not capped (the environment asks for one
+thread per BLAS/OpenMP pool).
 """
 
 from __future__ import annotations
@@ -42,15 +42,16 @@ import os
 import platform
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
-import traceback
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
-__all__ = ["Limits", "SandboxResult", "run_sandboxed", "landlock_abi", "restrict_writes", "snapshot", "changed_paths"]
+__all__ = ["Limits", "SandboxResult", "SandboxedProcess", "spawn_sandboxed", "rlimits_of", "landlock_abi",
+           "restrict_writes", "snapshot", "changed_paths"]
 
 _MB = 1024 * 1024
 
@@ -78,13 +79,14 @@ class SandboxResult:
     """How a sandboxed child ended."""
 
     status: str
-    """"ok" (exit 0), "error" (non-zero exit), "timeout", "cpu", "memory", "killed" (another signal)."""
+    """"ok", "timeout" (the wall clock), or how the agent's process was lost: "error", "cpu", "memory", "killed"."""
     reason: str
     """One line; empty when ok."""
     returncode: int | None
+    """Unused since the harness drives the agent's processes (None)."""
     wall_s: float
     output: dict[str, Any] | None
-    """The child's result.json (None if it wrote none)."""
+    """What the agent's process described ("agent"), the processes lost ("lost"), or a load "error"."""
     outside_writes: list[str] = field(default_factory=list)
     enforcement: dict[str, Any] = field(default_factory=dict)
     stdout_tail: str = ""
@@ -298,76 +300,84 @@ def _memory_hint(stderr: str) -> bool:
     return "MemoryError" in stderr or "Cannot allocate memory" in stderr or "std::bad_alloc" in stderr
 
 
-def run_sandboxed(job: dict[str, Any], run_dir: str | Path, limits: Limits = Limits(), *,
-                  watch: Sequence[str | Path] = (), extra_paths: Sequence[str] = (), python: str = sys.executable,
-                  landlock: bool = True) -> SandboxResult:
-    """Run `job` (a JSON-able dict, see `child_main`) in a sandboxed child whose cwd is `run_dir`.
+@dataclass
+class SandboxedProcess:
+    """A running sandboxed child (`spawn_sandboxed`) and the harness's end of its socket."""
 
-    `watch`: folders or files outside `run_dir` to compare before and after (`outside_writes`).
-    `extra_paths`: prepended to the child's PYTHONPATH (e.g. the caller's cwd, for module refs).
-    `landlock=False` skips the Landlock restriction (for debugging).
+    proc: subprocess.Popen
+    sock: socket.socket
+    run_dir: Path
+    limits: Limits
+    started: float = field(default_factory=time.monotonic)
+
+    def kill(self) -> None:
+        """SIGKILL the child's whole session (its own children too), reap it and close the socket."""
+        try:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        self.proc.wait()
+        self.sock.close()
+
+    def exit_reason(self, wait_s: float = 2.0) -> tuple[str, str]:
+        """(status, reason) of a child that stopped answering: how it ended, as in `SandboxResult.status`."""
+        try:
+            rc = self.proc.wait(timeout=wait_s)
+        except subprocess.TimeoutExpired:
+            self.kill()
+            return "killed", "the agent's process closed its channel and was killed"
+        stderr = _tail(self.run_dir / "stderr.log")
+        sig = -rc if rc < 0 else None
+        if sig == signal.SIGXCPU:
+            return "cpu", f"CPU-time limit of {self.limits.cpu_limit_s} s exceeded (RLIMIT_CPU)"
+        if _memory_hint(stderr):
+            return "memory", f"memory limit of {self.limits.memory_mb} MiB exceeded (RLIMIT_AS): {_last_line(stderr)}"
+        if sig == signal.SIGKILL:
+            return "killed", ("the agent's process was killed (SIGKILL: the hard CPU limit, or the kernel's "
+                              "out-of-memory killer)")
+        if sig is not None:
+            try:
+                name = signal.Signals(sig).name
+            except ValueError:
+                name = f"signal {sig}"
+            return "killed", f"the agent's process died (killed by {name}); its last output: {_last_line(stderr)}"
+        return "error", f"the agent's process died (exit code {rc}); its last output: {_last_line(stderr)}"
+
+
+def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_paths: Sequence[str] = (),
+                    python: str = sys.executable, landlock: bool = True) -> SandboxedProcess:
+    """Start an agent's process in the sandbox, cwd `run_dir`, connected to this one by a Unix socket pair.
+
+    The child applies Landlock, sends a hello frame with what it enforced and serves the agent
+    (`agent_server.serve`); its stdout and stderr are appended to `run_dir`/stdout.log and
+    stderr.log. `extra_paths` are prepended to its PYTHONPATH; `landlock=False` skips Landlock.
     """
     run_dir = Path(run_dir).resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
-    job = dict(job, run_dir=str(run_dir), landlock=bool(landlock))
+    ours, theirs = socket.socketpair()
+    job = {"kind": "agent-host", "fd": theirs.fileno(), "run_dir": str(run_dir), "landlock": bool(landlock),
+           "parent_pid": os.getpid()}
     job_path = run_dir / "job.json"
     job_path.write_text(json.dumps(job, indent=1, sort_keys=True), encoding="utf-8")
-    result_path = run_dir / "result.json"
-    if result_path.exists():
-        result_path.unlink()
-    before = snapshot(watch, exclude=[run_dir])
-    out_path, err_path = run_dir / "stdout.log", run_dir / "stderr.log"
-    start = time.monotonic()
-    status, reason = "ok", ""
-    with open(out_path, "wb") as out, open(err_path, "wb") as err:
-        proc = subprocess.Popen(
-            [python, "-m", "uavbench.bench.sandbox", str(job_path)], cwd=run_dir, env=_child_env(run_dir, extra_paths),
-            stdin=subprocess.DEVNULL, stdout=out, stderr=err, preexec_fn=_preexec(limits), start_new_session=True,
-        )
-        try:
-            rc: int | None = proc.wait(timeout=limits.timeout_s)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            rc = proc.wait()
-            status, reason = "timeout", f"wall-clock limit of {limits.timeout_s:g} s exceeded: the sandbox was killed"
-        else:
-            try:  # leftovers of the session (an agent's own child processes)
-                os.killpg(proc.pid, signal.SIGKILL)
-            except (ProcessLookupError, PermissionError):
-                pass
-    wall = time.monotonic() - start
-    stderr = _tail(err_path)
-    if status == "ok" and rc != 0:
-        sig = -rc if rc is not None and rc < 0 else None
-        if sig == signal.SIGXCPU:
-            status, reason = "cpu", f"CPU-time limit of {limits.cpu_limit_s} s exceeded (RLIMIT_CPU)"
-        elif _memory_hint(stderr):
-            status = "memory"
-            reason = f"memory limit of {limits.memory_mb} MiB exceeded (RLIMIT_AS): {_last_line(stderr)}"
-        elif sig == signal.SIGKILL:
-            status, reason = "killed", ("the sandbox was killed (SIGKILL: the hard CPU limit, or the kernel's "
-                                        "out-of-memory killer)")
-        elif sig is not None:
-            status, reason = "killed", f"the sandbox died of signal {signal.Signals(sig).name}"
-        else:
-            status, reason = "error", f"the sandbox exited with status {rc}: {_last_line(stderr)}"
-    output = None
-    if result_path.exists():
-        try:
-            output = json.loads(result_path.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as exc:
-            output = None
-            if status == "ok":
-                status, reason = "error", f"unreadable result.json: {exc}"
-    elif status == "ok":
-        status, reason = "error", "the sandbox wrote no result.json"
-    after = snapshot(watch, exclude=[run_dir])
-    enforcement = (output or {}).get("enforcement") or {}
-    enforcement = dict(enforcement, rlimits={"RLIMIT_AS_mb": limits.memory_mb, "RLIMIT_CPU_s": limits.cpu_limit_s,
-                                             "RLIMIT_FSIZE_mb": limits.file_size_mb, "RLIMIT_CORE": 0},
-                       wall_clock_s=limits.timeout_s)
-    return SandboxResult(status, reason, rc, wall, output, changed_paths(before, after), enforcement,
-                         _tail(out_path), stderr)
+    try:
+        with open(run_dir / "stdout.log", "ab") as out, open(run_dir / "stderr.log", "ab") as err:
+            proc = subprocess.Popen(
+                [python, "-m", "uavbench.bench.sandbox", str(job_path)], cwd=run_dir,
+                env=_child_env(run_dir, extra_paths), stdin=subprocess.DEVNULL, stdout=out, stderr=err,
+                pass_fds=(theirs.fileno(),), preexec_fn=_preexec(limits), start_new_session=True,
+            )
+    except BaseException:
+        ours.close()
+        raise
+    finally:
+        theirs.close()
+    return SandboxedProcess(proc, ours, run_dir, limits)
+
+
+def rlimits_of(limits: Limits) -> dict[str, Any]:
+    """The resource limits every sandboxed child runs under, as recorded in a submission."""
+    return {"RLIMIT_AS_mb": limits.memory_mb, "RLIMIT_CPU_s": limits.cpu_limit_s,
+            "RLIMIT_FSIZE_mb": limits.file_size_mb, "RLIMIT_CORE": 0}
 
 
 def _last_line(text: str) -> str:
@@ -376,43 +386,31 @@ def _last_line(text: str) -> str:
 
 
 # The child side ---------------------------------------------------------------------------------
-def _error(stage: str, exc: BaseException) -> dict[str, Any]:
-    return {"stage": stage, "type": type(exc).__name__, "message": str(exc)[:2000],
-            "traceback": "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))[-4000:]}
-
-
 def child_main(job_path: str) -> int:
-    """The child: apply Landlock, run the job, write result.json into the run folder.
+    """The child: die with the harness, apply Landlock, then serve the agent on the inherited socket.
 
-    A job is {"kind": "protocol", "agent_ref", "tasks", "tier", "seeds", "run_timeout_s",
-    "memory_mb", "run_dir", "landlock"}; see `uavbench.bench.submission`.
+    A job is {"kind": "agent-host", "fd", "run_dir", "landlock", "parent_pid"} (`spawn_sandboxed`).
+    Nothing of the agent's is imported before the restriction is in place.
     """
     job = json.loads(Path(job_path).read_text(encoding="utf-8"))
-    run_dir = Path(job["run_dir"])
-    result: dict[str, Any] = {"ok": False}
+    if job.get("kind") != "agent-host":
+        print(f"unknown job kind {job.get('kind')!r}", file=sys.stderr)
+        return 2
+    from .worker import _die_with_parent
 
-    def write() -> None:
-        tmp = run_dir / "result.json.tmp"
-        tmp.write_text(json.dumps(result, sort_keys=True, allow_nan=False, default=str), encoding="utf-8")
-        tmp.replace(run_dir / "result.json")
-
+    sock = socket.socket(fileno=int(job["fd"]))
+    _die_with_parent(int(job["parent_pid"]))
     try:
         if job.get("landlock", True):
-            result["enforcement"] = restrict_writes([run_dir])
+            enforcement = restrict_writes([job["run_dir"]])
         else:
-            result["enforcement"] = {"landlock_abi": 0, "writes": "not restricted (disabled)"}
+            enforcement = {"landlock_abi": 0, "writes": "not restricted (disabled)"}
     except OSError as exc:
-        result["enforcement"] = {"landlock_abi": 0, "writes": f"not restricted (Landlock failed: {exc})"}
-    kind = job.get("kind")
-    if kind == "protocol":
-        from .submission import run_job_in_child
+        enforcement = {"landlock_abi": 0, "writes": f"not restricted (Landlock failed: {exc})"}
+    from .agent_server import serve
+    from .channel import Channel
 
-        code = run_job_in_child(job, result, write)
-    else:
-        result["error"] = {"stage": "job", "type": "ValueError", "message": f"unknown job kind {kind!r}"}
-        code = 2
-    write()
-    return code
+    return serve(Channel(sock), enforcement)
 
 
 if __name__ == "__main__":

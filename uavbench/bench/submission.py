@@ -1,4 +1,4 @@
-"""Third-party submissions: `submit` runs an agent in the sandbox and files it; `verify` re-runs it.
+"""Third-party submissions: `submit` scores an agent kept in the sandbox and files it; `verify` re-runs it.
 
     >>> from uavbench.bench.submission import submit, verify
     >>> sub = submit("examples/nearest_stale_agent.py:NearestStaleAgent", name="nearest-stale", tier="smoke")
@@ -13,11 +13,15 @@ A submission folder `leaderboards/submissions/<NAME>/` holds
     agent/<file>    a copy of the agent's source file (file references), the one that was run
     logs/           the sandbox's stdout and stderr
 
-What happens to bad submissions (docs/submit.md):
+The agent runs in a sandboxed process; the protocol, every evaluation episode (the curve
+points and the final evaluation), the scores and the records are made in this process
+(split.py), so the agent's code cannot forge them. What happens to bad submissions (docs/submit.md):
 
     the agent cannot be loaded (import error, not an Agent, unknown name)  rejected, nothing filed
     it writes outside its run folder (seen by the after-check)              rejected, nothing filed
-    act raises, returns a wrong shape or dtype, NaN or out-of-range actions a failed run (reason: the error)
+    act raises, returns a wrong shape or dtype, NaN or out-of-range actions a failed run (reason: the error,
+                                                                            found by the harness's own check)
+    its process dies (a signal, os._exit) or breaks the channel             a failed run (reason: the crash)
     a phase hangs past the per-phase timeout, or the sandbox past its own   a failed run (reason: the timeout)
     it allocates past the memory limit                                      a failed run (MemoryError)
     it steps past its budget                                                a violation run (reason: the budget)
@@ -39,7 +43,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from .sandbox import Limits, SandboxResult, run_sandboxed
+from .sandbox import Limits, SandboxResult
 
 __all__ = [
     "Submission", "VerifyResult", "submit", "verify", "results_sha256", "canonical_json", "DEFAULT_TASKS",
@@ -116,21 +120,27 @@ def _split_file_ref(ref: str) -> tuple[Path, str] | None:
 
 
 def _module_file(ref: str, extra_paths: Sequence[str]) -> Path | None:
-    """The source file of a 'package.module:Class' reference, found without importing it."""
-    import importlib.util
+    """The source file of a 'package.module:Class' reference, found on the path without importing
+    anything (not even its parent packages: their code is the agent's, and runs only in the sandbox)."""
     import sys
+    from importlib.machinery import PathFinder
 
     module = ref.rpartition(":")[0] if ":" in ref else ""
     if not module:
         return None
-    saved = list(sys.path)
-    try:
-        sys.path[:0] = list(extra_paths)
-        spec = importlib.util.find_spec(module)
-    except (ImportError, ValueError):
-        return None
-    finally:
-        sys.path[:] = saved
+    search: list[str] | None = [*extra_paths, *sys.path]
+    spec = None
+    for depth, part in enumerate(module.split(".")):
+        name = ".".join(module.split(".")[: depth + 1])
+        if search is None:
+            return None
+        try:
+            spec = PathFinder.find_spec(name, list(search))
+        except (ImportError, ValueError):
+            return None
+        if spec is None:
+            return None
+        search = list(spec.submodule_search_locations) if spec.submodule_search_locations is not None else None
     return Path(spec.origin) if spec is not None and spec.origin and Path(spec.origin).is_file() else None
 
 
@@ -146,114 +156,17 @@ def _entry_point_file(ref: str) -> tuple[Path | None, str]:
 
 
 # Running ------------------------------------------------------------------------------------
-def run_job_in_child(job: Mapping[str, Any], result: dict[str, Any], checkpoint: Any = None) -> int:
-    """Inside the sandbox: load the agent, run the protocol on it, put the records into `result`
-    (`checkpoint()` writes `result` so far, so the parent knows the agent even if the run is killed)."""
-    from .sandbox import _error
-
-    try:
-        from ..agents.base import Agent
-        from .loading import load_agent
-
-        factory = load_agent(str(job["agent_ref"]))
-        cls = factory.factory
-        learned = None
-        if isinstance(cls, type) and issubclass(cls, Agent):
-            learned = cls.pretrain is not Agent.pretrain or cls.adapt is not Agent.adapt
-            if cls.__abstractmethods__:
-                raise TypeError(f"{cls.__name__} does not implement {sorted(cls.__abstractmethods__)}")
-        elif isinstance(cls, type):
-            raise TypeError(f"{cls.__name__} is not a subclass of uavbench.agents.Agent")
-        result["agent"] = {"name": factory.name, "privileged": factory.privileged, "kind": factory.kind,
-                           "source": factory.source, "learned": learned}
-        if checkpoint is not None:
-            checkpoint()
-    except BaseException as exc:  # noqa: BLE001 - anything the agent's import does
-        result["error"] = _error("load", exc)
-        return 3
-    try:
-        from .protocol import run_protocol
-
-        records = run_protocol(
-            [str(job["agent_ref"])], list(job["tasks"]), str(job["tier"]), seeds=job.get("seeds"),
-            store=str(job["store"]), executor=str(job.get("executor", "local")), workers=1,
-            timeout_s=float(job["run_timeout_s"]), memory_mb=int(job["memory_mb"]), progress=False,
-            indices=job.get("indices"),
-        )
-    except BaseException as exc:  # noqa: BLE001
-        result["error"] = _error("protocol", exc)
-        return 4
-    result["records"] = [r.to_dict() for r in records]
-    result["ok"] = True
-    return 0
-
-
-def _missing_cells(job: Mapping[str, Any], have: set[tuple[str, int, int]], reason: str,
-                   agent: Mapping[str, Any]) -> list[dict[str, Any]]:
-    """Failed records of the planned cells the sandbox did not finish (it was killed)."""
-    from .loading import AgentFactory
-    from .protocol import Cell, Job, failure_record, plan_cells
-    from .records import git_commit, manifest_hash, package_versions
-    from .tiers import get_tier
-
-    tier = get_tier(str(job["tier"]))
-    seeds = list(range(tier.seeds)) if job.get("seeds") is None else [int(s) for s in job["seeds"]]
-    ref = str(job["agent_ref"])
-    stub = AgentFactory(ref, str(agent.get("kind") or "file"), lambda: None, str(agent.get("source") or ""), ref)
-    context = {"versions": package_versions(), "git_commit": git_commit(), "manifest_hash": manifest_hash()}
-    out = []
-    for task_id in job["tasks"]:
-        from ..tasks import n_tasks
-
-        indices = job.get("indices")
-        indices = list(range(min(tier.test_tasks, n_tasks(task_id, "test")))) if indices is None else list(indices)
-        for seed, index, rid, sha in plan_cells(stub, task_id, tier, seeds, indices):
-            if (task_id, index, seed) in have:
-                continue
-            cell = Cell(index, rid, sha)
-            shell = Job(ref, ref, str(agent.get("name") or ref), bool(agent.get("privileged")), task_id, seed,
-                        tier.name, (cell,), context)
-            out.append(failure_record(shell, cell, "failed", reason).to_dict())
-    return out
-
-
-def _store_records(path: Path) -> list[dict[str, Any]]:
-    if not path.exists():
-        return []
-    from .store import Store
-
-    with Store(path) as store:
-        return [r.to_dict() for r in store.records()]
-
-
 def _run(agent_ref: str, tasks: Sequence[str], tier: str, seeds: Sequence[int] | None, run_dir: Path,
          limits: Limits, run_timeout_s: float, executor: str, watch: Sequence[Path], extra_paths: Sequence[str],
          indices: Sequence[int] | None) -> tuple[SandboxResult, list[dict[str, Any]], dict[str, Any] | None]:
-    """Run the protocol on the agent in the sandbox: (sandbox result, records, load error or None)."""
-    job = {"kind": "protocol", "agent_ref": agent_ref, "tasks": list(tasks), "tier": tier,
-           "seeds": None if seeds is None else [int(s) for s in seeds],
-           "indices": None if indices is None else list(indices),
-           "store": str(run_dir / "store.sqlite"), "executor": executor, "run_timeout_s": float(run_timeout_s),
-           "memory_mb": int(limits.memory_mb)}
-    res = run_sandboxed(job, run_dir, limits, watch=watch, extra_paths=extra_paths)
-    out = res.output or {}
-    error = out.get("error")
-    if error and error.get("stage") == "load":
-        return res, [], error
-    records = out.get("records")
-    if records is None:  # killed or crashed: keep what it finished, fail the rest
-        records = _store_records(run_dir / "store.sqlite")
-        have = {(r["task_id"], int(r["index"]), int(r["seed"])) for r in records}
-        why = res.reason or (f"{error['stage']}: {error['type']}: {error['message']}" if error
-                             else "the sandbox failed")
-        agent = dict(out.get("agent") or {})
-        file_ref = _split_file_ref(agent_ref)
-        if not agent.get("source") and file_ref is not None:  # killed before it reported: hash the file here
-            path = (run_dir / file_ref[0]).resolve()
-            if path.is_file():
-                agent.update(kind="file", source="sha256:" + _sha256_file(path), name=file_ref[1])
-        records += _missing_cells(job, have, f"sandbox: {why}", agent)
-    return res, records, None
+    """Run the protocol on the agent, the agent in the sandbox and the scoring here (split.py):
+    (sandbox result, records, load error or None). `executor` is recorded only: every job's
+    agent runs in a sandboxed process of its own, with the per-phase timeout kept here."""
+    from .split import run_split
+
+    run = run_split(agent_ref, tasks, tier, run_dir=run_dir, limits=limits, run_timeout_s=run_timeout_s,
+                    seeds=seeds, indices=indices, extra_paths=extra_paths, watch=watch)
+    return run.sandbox, run.records, run.load_error
 
 
 # submit -------------------------------------------------------------------------------------

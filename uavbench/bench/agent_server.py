@@ -1,0 +1,195 @@
+"""The agent's side of the split protocol: a `LocalHost` served to the harness over a `Channel`.
+
+Runs in the sandboxed child (`sandbox.child_main`), the only process that imports the agent's
+code. Pre-training and adaptation run here, metered by this process's meters (best effort: the
+agent shares this process). Evaluations do not: the harness owns the evaluation simulator and
+sends, for every decision epoch, the observations, the ready mask and (privileged agents only)
+the live state a `WorldView` reads; this side mirrors them into a `MirrorSim`, calls
+`agent.act` and sends the actions back, one round trip per step of the batch. What the agent
+does to this process (its meters, its modules) cannot change a score: scores are made there.
+"""
+
+from __future__ import annotations
+
+import os
+import traceback
+from typing import Any, Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..agents.base import Agent, AgentContext
+from ..core.layout import Layout, compile_layout
+from ..core.params import SystemParams
+from .budget import BudgetExceeded
+from .channel import Channel, ChannelClosed, Opaque
+from .host import LocalHost
+from .loading import load_agent
+
+__all__ = ["serve", "MirrorSim", "describe"]
+
+Arrays = dict[str, "np.ndarray | Opaque"]
+
+
+class MirrorSim:
+    """This process's copy of what an `AgentContext` (and a privileged agent's `WorldView`) reads of the
+    harness's evaluation simulator; the harness updates it before every `reset` and `act`."""
+
+    def __init__(self, n_envs: int, n_uavs: int, layouts: list[Layout] | None = None,
+                 params: SystemParams | None = None) -> None:
+        self.n_envs, self.n_uavs = int(n_envs), int(n_uavs)
+        self.ready = np.ones((self.n_envs, self.n_uavs), dtype=bool)
+        if layouts is not None and params is not None:
+            self.layouts, self.params = layouts, params
+            self.n_sensors = layouts[0].n_sensors
+            self.t = np.zeros(self.n_envs)
+            self.uav_cell = np.zeros((self.n_envs, self.n_uavs), dtype=np.int64)
+            self.gen_time = np.zeros((self.n_envs, self.n_sensors))
+
+    def update(self, arrays: Arrays) -> None:
+        """Copy the state the harness sent into the mirror's arrays (in place: views the agent kept stay live)."""
+        self.ready[...] = arrays["ready"]
+        if hasattr(self, "layouts"):
+            self.t[...] = arrays["t"]
+            self.uav_cell[...] = arrays["uav_cell"]
+            self.gen_time[...] = arrays["gen_time"]
+
+    def aoi(self) -> NDArray[np.float64]:
+        """(B, N) AoI of every sensor now, s (a new array), as `BatchedSim.aoi`."""
+        return self.t[:, None] - self.gen_time[:, : self.n_sensors]
+
+
+def describe(ref: str) -> dict[str, Any]:
+    """Load `ref` and say what it is: name, privileged, kind, source, load_ref, learned."""
+    factory = load_agent(ref)
+    cls = factory.factory
+    learned = None
+    if isinstance(cls, type) and issubclass(cls, Agent):
+        learned = cls.pretrain is not Agent.pretrain or cls.adapt is not Agent.adapt
+        if cls.__abstractmethods__:
+            raise TypeError(f"{cls.__name__} does not implement {sorted(cls.__abstractmethods__)}")
+    elif isinstance(cls, type):
+        raise TypeError(f"{cls.__name__} is not a subclass of uavbench.agents.Agent")
+    return {"name": factory.name, "privileged": bool(factory.privileged), "kind": factory.kind,
+            "source": factory.source, "load_ref": factory.load_ref, "learned": learned}
+
+
+def _error(exc: BaseException) -> dict[str, Any]:
+    out: dict[str, Any] = {"type": type(exc).__name__, "message": str(exc)[:2000],
+                           "traceback": "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))[-4000:]}
+    if isinstance(exc, BudgetExceeded):
+        out.update(budget=True, phase=str(exc.phase), limit=int(exc.limit), used=int(exc.used),
+                   requested=int(exc.requested))
+    return out
+
+
+class _Server:
+    """The requests the harness makes, one method each; replies are (header, arrays)."""
+
+    def __init__(self, channel: Channel) -> None:
+        self.channel = channel
+        self.host = LocalHost()
+        self.context: AgentContext | None = None
+        self.mirror: MirrorSim | None = None
+        self.obs: np.ndarray | None = None
+
+    def progress(self, phase: str) -> Callable[[int, int], None]:
+        return lambda used, limit: self.channel.send({"type": "progress", "phase": phase, "used": used,
+                                                      "limit": limit})
+
+    def describe(self, h: dict[str, Any], a: Arrays) -> tuple[dict[str, Any], Arrays | None]:
+        return {"agent": describe(str(h["ref"]))}, None
+
+    def build(self, h: dict[str, Any], a: Arrays) -> tuple[dict[str, Any], Arrays | None]:
+        from .protocol import Job
+
+        self.host.build(Job.from_dict(h["job"]), int(h.get("threads", 1)))
+        return {"privileged": self.host.privileged, "obs_mode": str(self.host.obs_mode)}, None
+
+    def pretrain(self, h: dict[str, Any], a: Arrays) -> tuple[dict[str, Any], Arrays | None]:
+        failure = self.host.pretrain(str(h["task_id"]), int(h["budget"]), self.progress("pretrain"))
+        return {"failure": list(failure) if failure is not None else None}, None
+
+    def fork(self, h: dict[str, Any], a: Arrays) -> tuple[dict[str, Any], Arrays | None]:
+        self.host.fork(bool(h["last"]))
+        return {}, None
+
+    def begin_cell(self, h: dict[str, Any], a: Arrays) -> tuple[dict[str, Any], Arrays | None]:
+        self.host.begin_cell(str(h["task_id"]), int(h["index"]), self.progress("adapt"))
+        return {}, None
+
+    def adapt(self, h: dict[str, Any], a: Arrays) -> tuple[dict[str, Any], Arrays | None]:
+        self.host.adapt(int(h["cap"]))
+        return {}, None
+
+    def caught(self, h: dict[str, Any], a: Arrays) -> tuple[dict[str, Any], Arrays | None]:
+        return {"violation": self.host.caught()}, None
+
+    def end_cell(self, h: dict[str, Any], a: Arrays) -> tuple[dict[str, Any], Arrays | None]:
+        self.host.end_cell()
+        return {}, None
+
+    def eval_begin(self, h: dict[str, Any], a: Arrays) -> tuple[dict[str, Any], Arrays | None]:
+        mode = getattr(self.host.agent, "obs_mode", "paper")
+        return {"obs_mode": mode if isinstance(mode, str) else repr(mode)}, None
+
+    def reset(self, h: dict[str, Any], a: Arrays) -> tuple[dict[str, Any], Arrays | None]:
+        privileged = bool(h["privileged"])
+        layouts = params = None
+        if privileged:  # the sensor map a privileged agent may read, built here as the harness builds it
+            from ..tasks import make_task
+
+            task = make_task(str(h["task_id"]), str(h["split"]), int(h["index"]))
+            params = task.params
+            layouts = [compile_layout(np.asarray(task.layout(str(h["phase"])), dtype=np.float64), params)]
+            layouts = layouts * int(h["n_envs"])
+        self.mirror = MirrorSim(int(h["n_envs"]), int(h["n_uavs"]), layouts, params)
+        self.mirror.update(a)
+        self.obs = None
+        self.context = AgentContext(n_envs=self.mirror.n_envs, n_uavs=self.mirror.n_uavs, obs_mode=str(h["obs_mode"]),
+                                    rng=np.random.default_rng(h["seed"]), task_id=h.get("task_id"),
+                                    _sim=self.mirror, _privileged=privileged)  # type: ignore[arg-type]
+        assert self.host.agent is not None, "fork first"
+        self.host.agent.reset(self.context)
+        return {}, None
+
+    def act(self, h: dict[str, Any], a: Arrays) -> tuple[dict[str, Any], Arrays | None]:
+        assert self.mirror is not None and self.context is not None and self.host.agent is not None, "reset first"
+        self.mirror.update(a)
+        obs = a["obs"]
+        assert isinstance(obs, np.ndarray)
+        if self.obs is None or self.obs.shape != obs.shape or self.obs.dtype != obs.dtype:
+            self.obs = obs
+        else:  # one buffer per batch, rewritten every epoch, as the harness's observer does
+            self.obs[...] = obs
+        actions = self.host.agent.act(self.obs, self.context)
+        return {}, {"actions": np.asarray(actions)}
+
+
+_OPS = ("describe", "build", "pretrain", "fork", "begin_cell", "adapt", "caught", "end_cell", "eval_begin", "reset",
+        "act")
+
+
+def serve(channel: Channel, enforcement: dict[str, Any]) -> int:
+    """Say hello (what the sandbox enforces), then answer the harness's requests until it closes the channel."""
+    channel.send({"type": "hello", "enforcement": enforcement, "pid": os.getpid()})
+    server = _Server(channel)
+    while True:
+        try:
+            header, arrays = channel.recv()
+        except ChannelClosed:
+            return 0
+        op = header.get("op")
+        if op == "close":
+            return 0
+        reply: dict[str, Any]
+        out: Arrays | None = None
+        try:
+            if op not in _OPS:
+                raise ValueError(f"unknown request {op!r}")
+            reply, out = getattr(server, str(op))(header, arrays)
+        except (Exception, SystemExit) as exc:  # the agent's exceptions go back to the harness by name
+            reply, out = {"error": _error(exc)}, None
+        reply.update(type="reply", seq=header.get("seq"), pretrain_used=server.host.pretrain_used,
+                     adapt_used=server.host.adapt_used)
+        channel.send(reply, out)
