@@ -139,18 +139,11 @@ def _num_text(value: Any, digits: int = 0) -> str:
 
 def _run(args: argparse.Namespace) -> int:
     from .agents import list_agents
-    from .bench import DEFAULT_TASK, get_tier, run_protocol, summarize
+    from .bench import get_tier, run_protocol, summarize
     from .bench.progress import write_curves
-    from .tasks import families
 
     tier = get_tier(args.tier)
-    if args.family:
-        fams = {f.family: f for f in families()}
-        if args.family not in fams:
-            raise ValueError(f"unknown family {args.family!r}; families are {sorted(fams)}")
-        tasks = [v.task_id for v in fams[args.family].variants]
-    else:
-        tasks = args.tasks or [DEFAULT_TASK]
+    tasks = _task_ids(args)
     agents = args.agents or list_agents()
     records = run_protocol(agents, tasks, tier.name, seeds=args.seeds, store=args.store, executor=args.executor,
                            workers=args.workers, timeout_s=args.timeout, memory_mb=args.memory_mb,
@@ -232,6 +225,72 @@ def add_run_command(subparsers: Any) -> None:
     run.add_argument("--json", action="store_true", help="print the leaderboard rows as JSON")
     run.add_argument("--strict", action="store_true", help="exit 1 if any run failed or violated its budget")
     run.set_defaults(handler=_run)
+
+
+# uavbench pretrain --------------------------------------------------------------------------------
+def _task_ids(args: argparse.Namespace) -> list[str]:
+    """The variants named by --tasks or --family (default: the built-in default task)."""
+    from .bench import DEFAULT_TASK
+    from .tasks import families
+
+    if args.family:
+        fams = {f.family: f for f in families()}
+        if args.family not in fams:
+            raise ValueError(f"unknown family {args.family!r}; families are {sorted(fams)}")
+        return [v.task_id for v in fams[args.family].variants]
+    return args.tasks or [DEFAULT_TASK]
+
+
+def _pretrain(args: argparse.Namespace) -> int:
+    from tqdm.auto import tqdm
+
+    from .agents import list_agents
+    from .bench.pretrained import pretrain_and_save
+    from .bench.tiers import get_tier
+
+    tier = get_tier(args.tier)
+    seeds = args.seeds if args.seeds is not None else list(range(tier.seeds))
+    bar: dict[str, Any] = {}
+
+    def start(agent: str, task_id: str, seed: int) -> None:
+        if bar.get("b") is not None:
+            bar["b"].close()
+        bar["b"] = tqdm(total=tier.pretrain_steps, desc=f"{agent} {task_id.split('/')[-1]} s{seed} pretrain",
+                        unit="step", disable=args.no_progress, leave=False)
+
+    def progress(_phase: str, used: int, _limit: int) -> None:
+        if bar.get("b") is not None:
+            bar["b"].n = used
+            bar["b"].refresh()
+
+    results = pretrain_and_save(args.agents or list_agents(), _task_ids(args), tier.name, seeds, args.out,
+                                on_progress=progress, on_start=start, overwrite=args.overwrite)
+    if bar.get("b") is not None:
+        bar["b"].close()
+    for r in results:
+        where = f" -> {r.path}" if r.path is not None else ""
+        print(f"{r.status:<8} {r.agent} {r.task_id} seed {r.seed}: {r.detail}{where}")
+    return 1 if any(r.status in ("failed", "violation") for r in results) else 0
+
+
+def add_pretrain_command(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "pretrain", help="pre-train agents as a benchmark run does and save their checkpoints",
+        description="Phase 1 of protocol v0 only (same seeding, budget and train tasks as `uavbench run`), then "
+                    "save each learned agent to OUT/<variant>/<agent>/seed<k>/ with a provenance.json. Agents "
+                    "without save() (the non-learning references) are skipped.")
+    p.add_argument("--tier", default="quick", help="budget tier: smoke, quick, standard, paper (default: quick)")
+    p.add_argument("--agents", nargs="+", metavar="REF", default=None,
+                   help="agents (default: every registered agent; those with nothing to save are skipped)")
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--tasks", nargs="+", metavar="ID", default=None,
+                       help="task variants (default: uavbench/paper-v0)")
+    which.add_argument("--family", default=None, help="every variant of this family")
+    p.add_argument("--seeds", nargs="+", type=int, default=None, help="training seeds (default: 0..tier.seeds-1)")
+    p.add_argument("--out", type=Path, required=True, help="checkpoint root folder")
+    p.add_argument("--overwrite", action="store_true", help="train again where a checkpoint exists")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(handler=_pretrain)
 
 
 # uavbench submit / verify / leaderboard / plot / render ------------------------------------------
@@ -441,7 +500,7 @@ def add_render_command(subparsers: Any) -> None:
 
 #: Subcommand builders, in the order `uavbench --help` lists them.
 COMMANDS: list[Callable[[Any], None]] = [
-    add_tasks_command, add_run_command,
+    add_tasks_command, add_run_command, add_pretrain_command,
     add_submit_command, add_verify_command, add_leaderboard_command, add_plot_command, add_render_command,
 ]
 

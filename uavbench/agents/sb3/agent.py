@@ -412,7 +412,13 @@ class SB3Agent(Agent):
             "config": {phase: c.to_dict() for phase, c in self._configs.items()}, "history": self.history,
             "curve": [p.to_dict() for p in self.curve],
         }
-        weights = {"policy": self._policy.state_dict(), "pretrained": self._pretrained or {}}
+        policy = self._policy.state_dict()
+        pretrained = self._pretrained or {}
+        # Right after pre-training the policy *is* the pre-trained network: store it once.
+        same = bool(pretrained) and pretrained.keys() == policy.keys() and all(
+            th.equal(pretrained[k].cpu(), v.detach().cpu()) for k, v in policy.items())
+        meta["pretrained_is_policy"] = same
+        weights = {"policy": policy, "pretrained": {} if same else pretrained}
         return save_checkpoint(path, meta, weights)
 
     def load(self, path: str | Path) -> "SB3Agent":
@@ -435,6 +441,8 @@ class SB3Agent(Agent):
         policy = self._standalone_policy(obs_dim, net_arch, activation)
         self._load_weights(policy, weights["policy"], f"{path}'s policy weights")
         pretrained = weights.get("pretrained") or None
+        if meta.get("pretrained_is_policy"):
+            pretrained = {k: v.detach().clone() for k, v in weights["policy"].items()}
         if pretrained is not None:
             self._load_weights(self._standalone_policy(obs_dim, net_arch, activation), pretrained,
                                f"{path}'s pre-trained weights")
