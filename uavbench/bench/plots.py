@@ -123,11 +123,16 @@ def _curves(records: Sequence[Mapping[str, Any]]) -> tuple[np.ndarray, np.ndarra
 
 
 def plot_adaptation(board: "Board", path: str | Path) -> Path:
-    """J against adaptation steps per agent: mean over its runs, band of +-1 standard deviation."""
-    fig = _figure(8, 4.8)
-    ax = fig.subplots()
-    drawn = 0
+    """J against adaptation steps per agent: mean over its runs, band of +-1 standard deviation.
+
+    Left: every agent. Right: the agents whose curve moves (the learned ones), zoomed in, with
+    the flat curves (agents that do not learn) as dotted lines where they fall in that range:
+    the paper's Fig. 2, with J (the ranking score) instead of the return.
+    """
+    fig = _figure(13, 5.0)
+    ax_all, ax_zoom = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1]})
     by_label = _group_records(board)
+    drawn, moving, flat = 0, [], []
     for i, row in enumerate(board.rows):
         got = _curves(by_label.get(row.label, []))
         if got is None:
@@ -135,21 +140,50 @@ def plot_adaptation(board: "Board", path: str | Path) -> Path:
         grid, table = got
         with np.errstate(invalid="ignore"):
             mean = np.nanmean(table, axis=0)
-            spread = np.nanstd(table, axis=0)
+            spread = np.nanstd(table, axis=0) if table.shape[0] > 1 else np.zeros_like(mean)
         colour = _colour(i, row)
-        ax.plot(grid, mean, marker="o", ms=3, color=colour, label=f"{_label(row)} (n={table.shape[0]})",
-                ls="--" if row.submission else "-")
+        style = {"marker": "o", "ms": 3, "color": colour, "ls": "--" if row.submission else "-"}
+        ax_all.plot(grid, mean, label=f"{_label(row)} (n={table.shape[0]})", **style)
         if table.shape[0] > 1:
-            ax.fill_between(grid, mean - spread, mean + spread, color=colour, alpha=0.15, lw=0)
+            ax_all.fill_between(grid, mean - spread, mean + spread, color=colour, alpha=0.15, lw=0)
+        (moving if np.nanmax(mean) - np.nanmin(mean) > 1e-6 * max(1.0, abs(np.nanmean(mean))) else flat).append(
+            (row, grid, mean, spread, colour, style))
         drawn += 1
-    ax.set_xlabel("adaptation steps (env steps on the post-disaster test task)")
-    ax.set_ylabel("J (lower is better)")
-    ax.grid(color="0.9")
-    if drawn:
-        ax.legend(fontsize=8, loc="best")
+    for row, grid, mean, spread, colour, style in moving:
+        ax_zoom.plot(grid, mean, label=_label(row), **style)
+        ax_zoom.fill_between(grid, mean - spread, mean + spread, color=colour, alpha=0.15, lw=0)
+    if moving:
+        low = min(float(np.nanmin(m - s)) for _, _, m, s, _, _ in moving)
+        high = max(float(np.nanmax(m + s)) for _, _, m, s, _, _ in moving)
+        pad = 0.05 * max(high - low, 1.0)
+        ax_zoom.set_ylim(low - pad, high + pad)
+        outside = []
+        for row, grid, mean, _, colour, _ in flat:
+            level = float(np.nanmean(mean))
+            if low - pad <= level <= high + pad:
+                ax_zoom.axhline(level, color=colour, ls=":", lw=1.2, label=f"{_label(row)} (flat)")
+            else:
+                outside.append(f"{_label(row)} {level:,.0f}")
+        if outside:
+            ax_zoom.text(0.01, 0.01, "off the scale: " + ", ".join(outside), transform=ax_zoom.transAxes,
+                         fontsize=7, va="bottom", color="0.3")
+        ax_zoom.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     else:
-        ax.text(0.5, 0.5, "no adaptation curves in these runs", ha="center", va="center", transform=ax.transAxes)
-    ax.set_title(f"{board.family}, {board.tier} tier: adaptation (mean over runs, band: ±1 s.d.)", fontsize=10)
+        ax_zoom.text(0.5, 0.5, "no agent's J changes during adaptation", ha="center", va="center",
+                     transform=ax_zoom.transAxes)
+    for ax in (ax_all, ax_zoom):
+        ax.set_xlabel("adaptation steps (env steps on the post-disaster test task)")
+        ax.grid(color="0.9")
+    ax_all.set_ylabel("J (lower is better)")
+    if drawn:
+        ax_all.legend(fontsize=7, loc="best")
+    else:
+        ax_all.text(0.5, 0.5, "no adaptation curves in these runs", ha="center", va="center",
+                    transform=ax_all.transAxes)
+    ax_all.set_title("every agent", fontsize=9)
+    ax_zoom.set_title("the agents that learn, zoomed (dotted: flat curves in range)", fontsize=9)
+    fig.suptitle(f"{board.family}, {board.tier} tier: adaptation (mean over runs, band: ±1 s.d. over "
+                 "test tasks x seeds)", fontsize=10)
     return _save(fig, Path(path))
 
 
