@@ -6,9 +6,11 @@
     actions = agent.act(obs)                               # (B, obs_dim) -> (B,), or (B, 1, obs_dim) -> (B, 1)
     agent.save("ckpt/"); agent2 = MLDRLAgent.load("ckpt/")
 
-Learned, not privileged: it sees the paper observation only. It builds its own vector envs from
-the tasks it is handed (one env for all I x W trajectories of a meta-iteration), so
-`env_factory` is not used; budgets are enforced inside and never exceeded. Single-UAV (K = 1).
+Learned, not privileged: it sees observations only, the paper observation with the default MLP
+(`network="mlp"`) or the grid observation with the CNN (`network="cnn"`; `agent.obs_mode` tells
+the harness which). It builds its own vector envs from the tasks it is handed (one env for all
+I x W trajectories of a meta-iteration), so `env_factory` is not used; budgets are enforced
+inside and never exceeded. Single-UAV (K = 1).
 """
 
 from __future__ import annotations
@@ -24,18 +26,27 @@ from numpy.typing import NDArray
 from ..base import Agent, AgentContext
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from .config import MLDRLConfig
-from .network import Params, mlp_dense
+from .nets import forward_obs, obs_mode_of
+from .network import Params
 from .trainer import AdaptSession, MLDRLTrainer
 
 __all__ = ["MLDRLAgent"]
 
 
-def _obs_dim(layout: NDArray[np.float64], params) -> int:
+def _obs_dim(layout: NDArray[np.float64], params, network: str) -> int:
+    """Numbers in one observation: N + 2J + 1 (paper, the MLP's) or 6 C^2 (grid, the CNN's)."""
+    if network == "cnn":
+        from ...core.observe import GRID_CHANNELS
+
+        return len(GRID_CHANNELS) * int(params.n_cells)
     return int(len(layout) + 2 * params.n_cells + 1)
 
 
 class MLDRLAgent(Agent):
-    """MLDRL (Xiao et al.): a MAML-TRPO meta-learned MLP policy, adapted to a new task by policy gradient.
+    """MLDRL (Xiao et al.): a MAML-TRPO meta-learned policy, adapted to a new task by policy gradient.
+
+    The policy is the paper's MLP over the paper observation, or with `network="cnn"` a small
+    CNN over the grid observation; `obs_mode` ("paper" or "grid", per instance) follows it.
 
     Args:
       config: an `MLDRLConfig` (or a dict of its fields); default: the preset of `tier`, else Table I.
@@ -62,6 +73,8 @@ class MLDRLAgent(Agent):
             raise TypeError(f"unknown MLDRL hyperparameter(s) {unknown}; accepted: config, tier, param_overrides and "
                             f"the MLDRLConfig fields {sorted(fields)}")
         self.config = base.replace(**hyper) if hyper else base
+        self.obs_mode = obs_mode_of(self.config.network)
+        """The observations it acts on: "paper" (network "mlp") or "grid" (network "cnn")."""
         self.param_overrides = dict(param_overrides or {})
         self.trainer: MLDRLTrainer | None = None
         self._policy: Params | None = None
@@ -72,7 +85,9 @@ class MLDRLAgent(Agent):
         """One dict per meta-iteration of `pretrain` (trainer.IterationLog)."""
 
     def __repr__(self) -> str:
-        return f"MLDRLAgent(I={self.config.I}, W={self.config.W}, hidden={self.config.hidden}, seed={self.config.seed})"
+        net = ", network='cnn'" if self.config.network == "cnn" else ""
+        return (f"{type(self).__name__}(I={self.config.I}, W={self.config.W}, hidden={self.config.hidden}{net}, "
+                f"seed={self.config.seed})")
 
     # ------------------------------------------------------------------ helpers
     def _params(self, task) -> Any:
@@ -82,8 +97,8 @@ class MLDRLAgent(Agent):
         if self.trainer is None:
             self.trainer = MLDRLTrainer(self.config, obs_dim, params)
         elif self.trainer.obs_dim != obs_dim:
-            raise ValueError(f"this agent was built for observations of length {self.trainer.obs_dim}, got "
-                             f"{obs_dim} (another number of sensors or grid?)")
+            raise ValueError(f"this agent was built for observations of {self.trainer.obs_dim} numbers, got "
+                             f"{obs_dim} (another number of sensors or grid, or another obs_mode?)")
         return self.trainer
 
     # ------------------------------------------------------------------ Agent interface
@@ -107,7 +122,7 @@ class MLDRLAgent(Agent):
                 raise ValueError("all train tasks must share their SystemParams (one family variant)")
         layouts = [np.asarray(t.layout(phase), dtype=np.float64)
                    for t in tasks for phase in self.config.pretrain_phases]
-        trainer = self._ensure_trainer(_obs_dim(layouts[0], params), params)
+        trainer = self._ensure_trainer(_obs_dim(layouts[0], params, self.config.network), params)
         trainer.env_params = params
         trainer.pretrain(layouts, int(budget_steps))
         self._session = None
@@ -130,7 +145,12 @@ class MLDRLAgent(Agent):
         session = self._session
         if session is None or session.key != key:
             vec = make_vec()
-            obs_dim = int(vec.single_observation_space.shape[0])
+            mode = getattr(getattr(vec, "unwrapped", vec), "scenario", None)
+            mode = getattr(mode, "obs_mode", self.obs_mode)
+            if mode != self.obs_mode:
+                raise ValueError(f"MLDRL with network={self.config.network!r} adapts on obs_mode={self.obs_mode!r} "
+                                 f"envs, got an env of obs_mode={mode!r}")
+            obs_dim = int(np.prod(vec.single_observation_space.shape))
             trainer = self._ensure_trainer(obs_dim, getattr(vec, "unwrapped", vec).params)
             session = trainer.new_session()
             session.key, session.env = key, vec
@@ -145,11 +165,12 @@ class MLDRLAgent(Agent):
         from ...envs import AoIVectorEnv
 
         b = self.config.adapt_batch
+        mode = self.obs_mode
         base = getattr(target, "unwrapped", target)
         if hasattr(target, "after") and hasattr(target, "params") and hasattr(target, "layout"):  # a Task
             params = self._params(target)
             layout = np.asarray(target.after, dtype=np.float64)
-            make = lambda: AoIVectorEnv(b, layouts=[layout] * b, params=params,  # noqa: E731
+            make = lambda: AoIVectorEnv(b, layouts=[layout] * b, params=params, obs_mode=mode,  # noqa: E731
                                         autoreset_mode="same_step")
         elif isinstance(base, AoIVectorEnv):
             layout, params = np.asarray(base.scenario.positions), base.params
@@ -160,9 +181,10 @@ class MLDRLAgent(Agent):
                 raise ValueError(f"MLDRL is a single-UAV agent; this env has K = {scenario.n_uavs} UAVs")
             layout, params = np.asarray(scenario.positions), scenario.params
             if hasattr(target, "make"):  # the harness's adaptation env: more envs on the same budget
-                make = lambda: target.make(kind="vector", num_envs=b, autoreset_mode="same_step")  # noqa: E731
+                make = lambda: target.make(kind="vector", num_envs=b, obs_mode=mode,  # noqa: E731
+                                           autoreset_mode="same_step")
             else:
-                make = lambda: AoIVectorEnv(b, layouts=[layout] * b, params=params,  # noqa: E731
+                make = lambda: AoIVectorEnv(b, layouts=[layout] * b, params=params, obs_mode=mode,  # noqa: E731
                                             autoreset_mode="same_step")
         else:
             raise TypeError(f"adapt takes a uavbench Task or a uavbench env (AoIEnv, AoIVectorEnv, parallel_env), "
@@ -171,28 +193,34 @@ class MLDRLAgent(Agent):
         return key, make
 
     def reset(self, context: AgentContext) -> None:
-        if context.obs_mode != "paper":
-            raise ValueError(f"MLDRL acts on the paper observation, got obs_mode={context.obs_mode!r}")
+        if context.obs_mode != self.obs_mode:
+            raise ValueError(f"MLDRL with network={self.config.network!r} acts on the {self.obs_mode} observation "
+                             f"(obs_mode={self.obs_mode!r}), got obs_mode={context.obs_mode!r}")
         if context.n_uavs != 1:
             raise ValueError(f"MLDRL is a single-UAV agent; this batch has K = {context.n_uavs} UAVs")
 
     def act(self, obs: NDArray[np.float32], context: AgentContext | None = None) -> NDArray[np.int64]:
-        """Actions for (B, obs_dim) -> (B,) or (B, 1, obs_dim) -> (B, 1) observations (greedy or sampled)."""
+        """Actions for (B, *obs) -> (B,) or (B, 1, *obs) -> (B, 1) observations (greedy or sampled); `obs` is
+        (obs_dim,) for the MLP, the grid's (6, C, C) for the CNN."""
         if self._policy is None:
             raise RuntimeError("MLDRLAgent has no policy yet: call pretrain, adapt or MLDRLAgent.load first")
+        tr = self.trainer
+        shape = (tr.obs_dim,) if tr.obs_mode == "paper" else tuple(tr.codec.shape)
         x = np.asarray(obs, dtype=np.float32)
-        squeeze = x.ndim == 2
-        if x.ndim == 3:
+        squeeze = x.ndim == len(shape) + 1
+        if x.ndim == len(shape) + 2:
             if x.shape[1] != 1:
                 raise ValueError(f"MLDRL is a single-UAV agent: got observations of {x.shape[1]} UAVs")
             x = x[:, 0]
-        elif x.ndim != 2:
-            raise ValueError(f"observations must have shape (B, obs_dim) or (B, 1, obs_dim), got {x.shape}")
-        if x.shape[1] != self.trainer.obs_dim:
-            raise ValueError(f"observations of length {x.shape[1]}, the policy expects {self.trainer.obs_dim}")
-        tr = self.trainer
+        elif not squeeze:
+            dims = "obs_dim" if len(shape) == 1 else ", ".join(map(str, shape))
+            raise ValueError(f"observations must have shape (B, {dims}) or (B, 1, {dims}), got {x.shape}")
+        if x.shape[1:] != shape:
+            raise ValueError(f"observations of shape {x.shape[1:]}, the policy expects {shape} "
+                             f"(obs_mode={self.obs_mode!r})")
         with torch.no_grad():
-            logits = mlp_dense(self._policy, torch.from_numpy(x).to(tr.device, tr.dtype)).double().cpu().numpy()
+            obs_t = torch.from_numpy(np.ascontiguousarray(x)).to(tr.device, tr.dtype)
+            logits = forward_obs(self._policy, tr.codec, obs_t).double().cpu().numpy()
         if self.config.act_mode == "greedy":
             a = logits.argmax(-1)
         else:
@@ -212,7 +240,8 @@ class MLDRLAgent(Agent):
         tensors = {f"meta/{k}": v for k, v in tr.theta.items()}
         tensors.update({f"policy/{k}": v for k, v in (self._policy or tr.theta).items()})
         tensors.update({f"value/{k}": v for k, v in tr.value.state().items()})
-        meta = {"config": self.config.to_dict(), "obs_dim": tr.obs_dim, "system_params": tr.env_params.to_dict(),
+        meta = {"config": self.config.to_dict(), "network": self.config.network, "obs_mode": self.obs_mode,
+                "obs_dim": tr.obs_dim, "system_params": tr.env_params.to_dict(),
                 "param_overrides": self.param_overrides, "history": self.history,
                 "learning_curve": self.learning_curve, "total_env_steps": tr.total_steps}
         save_checkpoint(path, meta, tensors)
@@ -221,11 +250,17 @@ class MLDRLAgent(Agent):
     def load(cls, path: str | os.PathLike, **changes: Any) -> "MLDRLAgent":
         """A new agent from a checkpoint directory (a CheckpointError if it is not a valid one).
 
-        `changes` may override run-time settings of the config (e.g. act_mode, device, seed).
+        `changes` may override run-time settings of the config (e.g. act_mode, device, seed); a
+        `network` other than the checkpoint's is a CheckpointError (the weights are another network's).
         """
         from ...core.params import SystemParams
 
         meta, tensors = load_checkpoint(path)
+        stored_config = meta.get("config")
+        stored = stored_config.get("network", "mlp") if isinstance(stored_config, dict) else "mlp"
+        if "network" in changes and changes["network"] != stored:
+            raise CheckpointError(f"{path} holds an MLDRL agent with network={stored!r}, not network="
+                                  f"{changes['network']!r}: MLDRLAgent.load(path) loads it as it was trained")
         try:
             config = MLDRLConfig.from_dict(meta["config"]).replace(**changes)
             params = SystemParams(**meta["system_params"])

@@ -6,6 +6,8 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
+from ..grid_cnn import CONV_CHANNELS, check_channels, check_network
+
 __all__ = ["MLDRLConfig", "TIER_PRESETS"]
 
 _DTYPES = ("float32", "float64")
@@ -52,7 +54,12 @@ class MLDRLConfig:
     value_minibatch: int = 2048
     """Minibatch size (states) of the value-function fit."""
     hidden: int = 512
-    """Units in each of the two tanh hidden layers of the policy and the value networks."""
+    """Units in each of the two tanh hidden layers of the MLPs (of the one dense layer of the CNNs)."""
+    network: str = "mlp"
+    """Policy and value networks: "mlp" (the paper's, over the paper observation) or "cnn" (a small CNN
+    over the grid observation, `obs_mode="grid"`; docs/mldrl.md "CNN over the grid")."""
+    conv_channels: tuple[int, ...] = CONV_CHANNELS
+    """network "cnn": output channels of its 3 x 3 conv layers (strides 2, 2, then 1; `uavbench.agents.grid_cnn`)."""
     first_order: bool = False
     """First-order MAML: treat the inner update's Jacobian as the identity in the meta step."""
     pretrain_phases: tuple[str, ...] = ("before",)
@@ -108,6 +115,8 @@ class MLDRLConfig:
             raise ValueError(f"MLDRLConfig.pretrain_phases must be distinct entries of {_PHASES}, "
                              f"got {self.pretrain_phases!r}")
         object.__setattr__(self, "pretrain_phases", phases)
+        check_network(self.network, "MLDRLConfig.network")
+        object.__setattr__(self, "conv_channels", check_channels(self.conv_channels, "MLDRLConfig.conv_channels"))
         if self.act_mode not in _ACT_MODES:
             raise ValueError(f"MLDRLConfig.act_mode must be one of {_ACT_MODES}, got {self.act_mode!r}")
         from ..training_reward import check_train_reward
@@ -139,6 +148,7 @@ class MLDRLConfig:
     def to_dict(self) -> dict[str, Any]:
         out = dataclasses.asdict(self)
         out["pretrain_phases"] = list(self.pretrain_phases)
+        out["conv_channels"] = list(self.conv_channels)
         return out
 
     @classmethod
@@ -148,8 +158,9 @@ class MLDRLConfig:
         if unknown:
             raise ValueError(f"unknown MLDRLConfig field(s) {unknown}")
         data = dict(data)
-        if "pretrain_phases" in data:
-            data["pretrain_phases"] = tuple(data["pretrain_phases"])
+        for name in ("pretrain_phases", "conv_channels"):
+            if name in data:
+                data[name] = tuple(data[name])
         return cls(**data)
 
     @classmethod

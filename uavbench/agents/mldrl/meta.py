@@ -34,7 +34,8 @@ import torch
 from torch import Tensor
 from torch.func import grad, jvp, vjp, vmap
 
-from .network import Params, categorical_kl, log_probs, mlp
+from .nets import forward
+from .network import Params, categorical_kl, log_probs
 from .timing import clock
 
 __all__ = ["inner_loss", "adapt_one", "adapt_tasks", "inner_path", "surrogate_one", "kl_one", "MetaProblem",
@@ -65,7 +66,7 @@ def _add(a: Params, b: Params, scale: float = 1.0) -> Params:
 # --------------------------------------------------------------------------- inner level
 def inner_loss(theta: Params, codec_t: dict[str, Tensor], tr: Batch) -> Tensor:
     """L1 of one task (eq. 18, sign fixed): -sum log pi(a|s) * A_hat * weight, weight = mask / (W m_i)."""
-    logits = mlp(theta, codec_t, tr["obs"])
+    logits = forward(theta, codec_t, tr["obs"])
     return -(log_probs(logits, tr["act"]) * tr["adv"] * tr["weight"]).sum()
 
 
@@ -106,14 +107,14 @@ def inner_path(theta: Params, codec_t: dict[str, Tensor], tr: Batch, lr: float, 
 # --------------------------------------------------------------------------- meta level
 def surrogate_one(theta_i: Params, codec_t: dict[str, Tensor], val: Batch) -> Tensor:
     """TRPO surrogate of one task (eq. 20, sign fixed): sum ratio * A_hat * weight."""
-    logits = mlp(theta_i, codec_t, val["obs"])
+    logits = forward(theta_i, codec_t, val["obs"])
     ratio = torch.exp(log_probs(logits, val["act"]) - val["logp_old"])
     return (ratio * val["adv"] * val["weight"]).sum()
 
 
 def kl_one(theta_i: Params, codec_t: dict[str, Tensor], val: Batch) -> Tensor:
     """Mean over the task's valid validation states of KL(pi_old || pi_theta_i)."""
-    logits = mlp(theta_i, codec_t, val["obs"])
+    logits = forward(theta_i, codec_t, val["obs"])
     return (categorical_kl(val["logits_old"], logits) * val["kl_weight"]).sum()
 
 
@@ -223,7 +224,7 @@ class MetaProblem:
             p = torch.softmax(sub["logits_old"], dim=-1)
             w = (sub["kl_weight"] / self.n_tasks).unsqueeze(-1)
             logits_fn = lambda th, sub=sub: vmap(  # noqa: E731
-                lambda t, d: mlp(t, self.codec_t, d["obs"]))(th, sub)
+                lambda t, d: forward(t, self.codec_t, d["obs"]))(th, sub)
             _, vjp_fn = vjp(logits_fn, path[-1])
             pieces.append((a, b, path, logits_fn, vjp_fn, p, w))
 

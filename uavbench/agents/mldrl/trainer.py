@@ -40,7 +40,8 @@ from torch.func import vmap
 
 from .config import MLDRLConfig
 from .meta import MetaProblem, adapt_one, inner_path, trpo_meta_step
-from .network import ObsCodec, Params, grouped_mlp, grouped_weights, init_mlp, mlp, prepare
+from .nets import Codec, forward, grouped_policy, init_net, make_codec, obs_mode_of
+from .network import Params
 from .rollout import Rollout, collect, gae, max_episode_steps
 from .timing import clock
 from .value import ValueFunction
@@ -107,20 +108,25 @@ def _params_of(tasks: Sequence[Any]):
 class MLDRLTrainer:
     """Holds the meta-parameters, the value function and the learning state of one MLDRL run."""
 
-    def __init__(self, config: MLDRLConfig, obs_dim: int, env_params, *, codec: ObsCodec | None = None) -> None:
+    def __init__(self, config: MLDRLConfig, obs_dim: int, env_params, *, codec: Codec | None = None) -> None:
+        """`obs_dim`: numbers in one observation (N + 2J + 1 for the MLP, 6 C^2 for the CNN's grid)."""
         self.cfg = config
         self.device = torch.device(config.device)
         self.dtype = getattr(torch, config.dtype)
         self.env_params = env_params
         self.obs_dim = int(obs_dim)
-        self.codec = codec if codec is not None else ObsCodec.paper(obs_dim, env_params)
+        self.codec = codec if codec is not None else make_codec(config.network, obs_dim, env_params)
         self.codec_t = self.codec.tensors(self.device, self.dtype)
+        self.obs_mode = obs_mode_of(config.network)
+        """The observation mode of the rollouts' envs ("paper" for the MLP, "grid" for the CNN)."""
         self.gen = torch.Generator().manual_seed(config.seed)
         self.rng = np.random.default_rng(config.seed)
-        self.theta: Params = init_mlp(obs_dim, config.hidden, 4, 0.01, gen=self.gen, dtype=self.dtype,
-                                      device=self.device)
+        init = dict(hidden=config.hidden, conv_channels=config.conv_channels, gen=self.gen, dtype=self.dtype,
+                    device=self.device)
+        self.theta: Params = init_net(self.codec, out_dim=4, out_gain=0.01, **init)
         self.value = ValueFunction(obs_dim, config.hidden, self.codec_t, lr=config.value_lr, epochs=config.value_epochs,
-                                   minibatch=config.value_minibatch, gen=self.gen, dtype=self.dtype, device=self.device)
+                                   minibatch=config.value_minibatch, gen=self.gen, dtype=self.dtype, device=self.device,
+                                   initial=init_net(self.codec, out_dim=1, out_gain=1.0, **init))
         self.history: list[IterationLog] = []
         self.total_steps = 0
         """Env steps of meta-training so far."""
@@ -129,23 +135,18 @@ class MLDRLTrainer:
 
     # ------------------------------------------------------------------ policies for rollouts
     def _shared_policy(self, theta: Params):
-        """One parameter set for every copy: the folded MLP, prepared once per rollout."""
+        """One parameter set for every copy: the folded MLP (prepared once per rollout) or the CNN."""
         return self._grouped_policy({k: v.unsqueeze(0) for k, v in theta.items()}, 1)
 
     def _grouped_policy(self, stacked: Params, n_groups: int):
         """Parameters (G, ...) per group of consecutive copies (task-major): one batched forward per step."""
-        gw = grouped_weights(vmap(lambda th: prepare(th, self.codec_t))(stacked))
-
-        def policy(x: Tensor) -> Tensor:
-            out = grouped_mlp(gw, x.reshape(n_groups, -1, x.shape[-1]))
-            return out.reshape(-1, out.shape[-1])
-
-        return policy
+        return grouped_policy(stacked, self.codec_t, n_groups)
 
     def _env(self, layouts: Sequence[NDArray[np.float64]]):
         from ...envs import AoIVectorEnv
 
-        return AoIVectorEnv(len(layouts), layouts=list(layouts), params=self.env_params, autoreset_mode="same_step")
+        return AoIVectorEnv(len(layouts), layouts=list(layouts), params=self.env_params, obs_mode=self.obs_mode,
+                            autoreset_mode="same_step")
 
     def _collect(self, env, policy, max_steps: int) -> Rollout:
         return collect(env, self.codec, policy, max_steps=max_steps, gen=self.gen, device=self.device, dtype=self.dtype,
@@ -234,7 +235,7 @@ class MLDRLTrainer:
         t1 = clock()
         times["value"] += t1 - t0
         with torch.no_grad():
-            logits_old = vmap(lambda th, d: mlp(th, self.codec_t, d["obs"]))(adapted, val)
+            logits_old = vmap(lambda th, d: forward(th, self.codec_t, d["obs"]))(adapted, val)
         val["logits_old"] = logits_old
         val["logp_old"] = torch.log_softmax(logits_old, -1).gather(-1, val["act"].unsqueeze(-1)).squeeze(-1)
         val["kl_weight"] = val["mask"] / val["mask"].sum(1, keepdim=True).clamp_min(1.0)

@@ -39,6 +39,7 @@ from ..base import Agent, AgentContext
 from .budget import (CurvePoint, CurveRecorder, StepsExploration, curve_steps, fit_rollout, train_off_policy,
                      train_on_policy)
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from .cnn import GridCNN
 from .config import ALGOS, SB3Config, load_config
 from .fleet import DropReadyFlag, ReadyMaskedPolicy
 from .vec_env import AoISB3VecEnv
@@ -76,7 +77,8 @@ class SB3Agent(Agent):
       device: torch device ("cpu", "cuda", "cuda:1", ...); nothing assumes a GPU.
       seed: seeds the network initialisation, SB3's sampling and exploration.
       config: a shipped config name or a TOML path (default: the algorithm's own file).
-      overrides: hyperparameters replacing the file's in both phases (keys as in the file).
+      overrides: hyperparameters replacing the file's in both phases (keys as in the file);
+        {"network": "cnn"} trains a CNN over the grid observation (`obs_mode` becomes "grid").
       verbose: SB3 verbosity (0 silent).
     """
 
@@ -111,10 +113,19 @@ class SB3Agent(Agent):
         self._configs = {phase: self._config(phase) for phase in ("pretrain", "adapt")}
         if self._configs["adapt"].algo != algo:
             raise ValueError(f"config {self.config_name!r} is for {self._configs['adapt'].algo!r}, not {algo!r}")
-        self.name = ("tl" if transfer else "") + algo + ("-shared" if self.fleet else "")
+        networks = {c.own.get("network", "mlp") for c in self._configs.values()}
+        if len(networks) != 1:
+            raise ValueError(f"network must be the same in pre-training and adaptation, got {sorted(networks)}")
+        self.network = networks.pop()
+        if self.network == "cnn" and self.fleet:
+            raise ValueError("network='cnn' is implemented for the single-UAV agents only; the fleet agents "
+                             "(ppo-shared, tlppo-shared) act on the paper observation: use network='mlp'")
+        self.obs_mode = "grid" if self.network == "cnn" else "paper"
+        self.name = ("tl" if transfer else "") + algo + ("-shared" if self.fleet else "") + \
+            ("-cnn" if self.network == "cnn" else "")
         self._policy: BasePolicy | None = None
         self._pretrained: dict[str, th.Tensor] | None = None
-        self._obs_dim: int | None = None
+        self._obs_shape: tuple[int, ...] | None = None
         self._n_uavs: int | None = None
         self._session: dict[str, Any] | None = None
         self._resume: tuple[bytes, dict[str, th.Tensor]] | None = None
@@ -127,8 +138,14 @@ class SB3Agent(Agent):
                                         "adapt_task": None}
 
     def __repr__(self) -> str:
+        net = ", network='cnn'" if self.network == "cnn" else ""
         return (f"{type(self).__name__}(algo={self.algo!r}, transfer={self.transfer}, tier={self.tier!r}, "
-                f"device={str(self.device)!r}, seed={self.seed})")
+                f"device={str(self.device)!r}, seed={self.seed}{net})")
+
+    @property
+    def _obs_dim(self) -> int | None:
+        """Numbers in one UAV's observation (its shape's product), None before any policy."""
+        return None if self._obs_shape is None else int(np.prod(self._obs_shape))
 
     def __deepcopy__(self, memo: dict[int, Any]) -> "SB3Agent":
         """A copy with the policy and the pre-trained weights (the harness copies the pre-trained
@@ -142,7 +159,7 @@ class SB3Agent(Agent):
         new._session, new._resume, new._policy = None, self._resume, None
         if self._policy is not None:
             state = {k: v.detach().clone() for k, v in self._policy.state_dict().items()}
-            new._policy = new._standalone_policy(self._obs_dim, *self._arch)
+            new._policy = new._standalone_policy(self._obs_shape, *self._arch)
             new._policy.load_state_dict(state)
             new._policy.set_training_mode(False)
             if self._session is not None:
@@ -155,7 +172,14 @@ class SB3Agent(Agent):
                            overrides=self.overrides)
 
     def _policy_kwargs(self, cfg: SB3Config) -> dict[str, Any]:
-        return {"net_arch": list(cfg.net_arch), "activation_fn": _ACTIVATIONS[cfg.activation]}
+        return self._arch_kwargs(cfg.net_arch, cfg.activation)
+
+    def _arch_kwargs(self, net_arch: Sequence[int], activation: str) -> dict[str, Any]:
+        """SB3 policy_kwargs of the architecture: the net_arch MLP, behind the conv stack for network "cnn"."""
+        kwargs: dict[str, Any] = {"net_arch": list(net_arch), "activation_fn": _ACTIVATIONS[activation]}
+        if self.network == "cnn":
+            kwargs["features_extractor_class"] = GridCNN
+        return kwargs
 
     def _sb3_kwargs(self, cfg: SB3Config, n_uavs: int) -> dict[str, Any]:
         return dict(cfg.sb3_kwargs)
@@ -166,11 +190,11 @@ class SB3Agent(Agent):
         if n_uavs != 1:
             raise ValueError(f"{self.name} drives one UAV; this task has K = {n_uavs}: use the parameter-shared "
                              "fleet agents 'ppo-shared' / 'tlppo-shared' (uavbench.agents.sb3.SharedPPOAgent)")
-        return AoISB3VecEnv(layouts, params, n_envs=n_envs, train_reward=train_reward)
+        return AoISB3VecEnv(layouts, params, n_envs=n_envs, obs_mode=self.obs_mode, train_reward=train_reward)
 
     def _evaluator(self, layout: NDArray[np.float64], params: SystemParams, n_uavs: int) -> Callable[[], Evaluation]:
         """One deterministic episode of the current policy on `layout`: (return, J)."""
-        env = AoIVectorEnv(1, sensor_positions=layout, params=params)
+        env = AoIVectorEnv(1, sensor_positions=layout, params=params, obs_mode=self.obs_mode)
 
         def evaluate() -> tuple[float, float]:
             obs, _ = env.reset()
@@ -232,10 +256,10 @@ class SB3Agent(Agent):
             return train_off_policy(model, env, budget, recorder)
         return train_on_policy(model, env, budget, recorder, n_steps=self._n_steps(cfg))
 
-    def _standalone_policy(self, obs_dim: int, net_arch: Sequence[int], activation: str) -> BasePolicy:
-        """A policy of the trained architecture without a model or an env (for loading)."""
-        obs_space = spaces.Box(-np.inf, np.inf, shape=(obs_dim,), dtype=np.float32)
-        kwargs = {"net_arch": list(net_arch), "activation_fn": _ACTIVATIONS[activation]}
+    def _standalone_policy(self, obs_shape: Sequence[int], net_arch: Sequence[int], activation: str) -> BasePolicy:
+        """A policy of the trained architecture (the conv stack included) without a model or an env (for loading)."""
+        obs_space = spaces.Box(-np.inf, np.inf, shape=tuple(int(s) for s in obs_shape), dtype=np.float32)
+        kwargs = self._arch_kwargs(net_arch, activation)
         lr = lambda _: 0.0  # noqa: E731 - never trained through this policy's optimiser
         if self.algo == "dqn":
             policy = DQNPolicy(obs_space, spaces.Discrete(4), lr, **kwargs)
@@ -252,8 +276,9 @@ class SB3Agent(Agent):
         except RuntimeError as exc:
             raise CheckpointError(f"{what} do not fit this {self.name} network: {exc}") from None
 
-    def _obs_dim_of(self, env: Any) -> int:
-        return int(env.observation_space.shape[0])
+    def _obs_shape_of(self, env: Any) -> tuple[int, ...]:
+        """The shape of one UAV's observation in the training env `env`."""
+        return tuple(int(s) for s in env.observation_space.shape)
 
     # ------------------------------------------------------------------ Agent interface
     def pretrain(self, train_tasks: Sequence[Task], env_factory: Callable[..., Any] | None = None,
@@ -276,7 +301,7 @@ class SB3Agent(Agent):
                                      cfg.own["train_reward"])
                 model = self._make_model(cfg, env, 4096, tasks[0].n_uavs)  # budget only sizes buffers
                 self._policy, self._arch = model.policy, (cfg.net_arch, cfg.activation)
-                self._obs_dim, self._n_uavs = self._obs_dim_of(env), tasks[0].n_uavs
+                self._obs_shape, self._n_uavs = self._obs_shape_of(env), tasks[0].n_uavs
                 env.close()
             return {"steps": 0, "episodes": 0, "skipped": "control agents get no pre-training"}
         if not tasks or not all(isinstance(t, Task) for t in tasks):
@@ -293,7 +318,7 @@ class SB3Agent(Agent):
         self._session, self._resume = None, None
         self._policy, self._arch = model.policy, (cfg.net_arch, cfg.activation)
         self._pretrained = {k: v.detach().cpu().clone() for k, v in model.policy.state_dict().items()}
-        self._obs_dim, self._n_uavs = self._obs_dim_of(env), n_uavs
+        self._obs_shape, self._n_uavs = self._obs_shape_of(env), n_uavs
         env.close()
         self.history.update(pretrain_steps=int(env.decisions),
                             pretrain_tasks=sorted({f"{t.task_id}:{t.split}:{t.index}" for t in tasks}))
@@ -350,11 +375,11 @@ class SB3Agent(Agent):
             raise RuntimeError(f"{self.name} adapts pre-trained weights: call pretrain() first, or load() a "
                                "pre-trained checkpoint")
         train_env = self._make_env([layout], params, n_uavs, cfg.n_envs, cfg.own["train_reward"])
-        obs_dim = self._obs_dim_of(train_env)
-        if self.transfer and obs_dim != self._obs_dim:
+        obs_shape = self._obs_shape_of(train_env)
+        if self.transfer and obs_shape != self._obs_shape:
             train_env.close()
-            raise ValueError(f"{self.name} was pre-trained on observations of size {self._obs_dim}; this task's "
-                             f"are {obs_dim} (another N, grid or K): pre-train on the same task family")
+            raise ValueError(f"{self.name} was pre-trained on observations of shape {self._obs_shape}; this "
+                             f"task's are {obs_shape} (another N, grid or K): pre-train on the same task family")
         model = self._make_model(cfg, train_env, budget, n_uavs)
         if self._resume is not None and self._resume[0] == key:
             self._load_weights(model.policy, self._resume[1], "the weights to resume from")
@@ -364,15 +389,16 @@ class SB3Agent(Agent):
             model.q_net_target.load_state_dict(model.q_net.state_dict())
         self._resume = None
         self._policy, self._arch = model.policy, (cfg.net_arch, cfg.activation)
-        self._obs_dim, self._n_uavs = obs_dim, n_uavs
+        self._obs_shape, self._n_uavs = obs_shape, n_uavs
         self.curve = []
         self._session = {"key": key, "env": train_env, "model": model,
                          "evaluate": self._evaluator(layout, params, n_uavs)}
         return self._session
 
     def reset(self, context: AgentContext) -> None:
-        if context.obs_mode != "paper":
-            raise ValueError(f"{self.name} acts on the paper observation, got obs_mode={context.obs_mode!r}")
+        if context.obs_mode != self.obs_mode:
+            raise ValueError(f"{self.name} acts on the {self.obs_mode} observation (network={self.network!r}), got "
+                             f"obs_mode={context.obs_mode!r}")
 
     def act(self, obs: NDArray[np.float32], context: AgentContext | None = None) -> NDArray[np.int64]:
         """Actions (greedy, or sampled with `context.rng` when act_mode is "sample"): (B, obs_dim) ->
@@ -382,18 +408,22 @@ class SB3Agent(Agent):
         # that act() stays a function of the observations (the harness always passes its context).
         rng = context.rng if context is not None else np.random.default_rng(self.seed)
         x = np.asarray(obs, dtype=np.float32)
-        if x.ndim == 3:
-            b, k, d = x.shape
+        nd = len(self._obs_shape)  # 1 for the paper observation, 3 for the grid's (6, C, C)
+        if x.ndim == nd + 2:
+            b, k = x.shape[:2]
             if k != 1:
                 raise ValueError(f"{self.name} drives one UAV, got observations of K = {k} UAVs")
             return self._act_flat(x[:, 0], rng).reshape(b, 1)
-        if x.ndim != 2:
-            raise ValueError(f"obs must be (B, obs_dim) or (B, K, obs_dim), got shape {x.shape}")
+        if x.ndim != nd + 1:
+            dims = "obs_dim" if nd == 1 else ", ".join(map(str, self._obs_shape))
+            raise ValueError(f"obs must be (B, {dims}) or (B, K, {dims}), got shape {x.shape}")
         return self._act_flat(x, rng)
 
     def _act_flat(self, x: NDArray[np.float32], rng: np.random.Generator | None = None) -> NDArray[np.int64]:
-        if x.shape[-1] != self._obs_dim:
-            raise ValueError(f"{self.name} was trained on observations of size {self._obs_dim}, got {x.shape[-1]}")
+        if x.shape[1:] != self._obs_shape:
+            got = x.shape[-1] if len(self._obs_shape) == 1 else x.shape[1:]
+            want = self._obs_dim if len(self._obs_shape) == 1 else self._obs_shape
+            raise ValueError(f"{self.name} was trained on observations of size {want}, got {got}")
         return self._predict(x, rng)
 
     def _require_policy(self) -> None:
@@ -408,6 +438,8 @@ class SB3Agent(Agent):
         meta = {
             "agent": self.name, "class": type(self).__name__, "algo": self.algo, "transfer": self.transfer,
             "fleet": self.fleet, "tier": self.tier, "seed": self.seed, "obs_dim": self._obs_dim,
+            "obs_shape": list(self._obs_shape), "network": self.network, "obs_mode": self.obs_mode,
+            "overrides": self.overrides,
             "n_uavs": self._n_uavs, "n_actions": 4, "net_arch": list(self._arch[0]), "activation": self._arch[1],
             "config": {phase: c.to_dict() for phase, c in self._configs.items()}, "history": self.history,
             "curve": [p.to_dict() for p in self.curve],
@@ -416,14 +448,16 @@ class SB3Agent(Agent):
         return save_checkpoint(path, meta, weights)
 
     def load(self, path: str | Path) -> "SB3Agent":
-        """Load a checkpoint written by `save` of the same kind of agent (same algo and fleet)."""
+        """Load a checkpoint written by `save` of the same kind of agent (same algo, fleet and network)."""
         meta, weights = load_checkpoint(path)
-        for key, mine in (("algo", self.algo), ("fleet", self.fleet)):
-            if meta.get(key) != mine:
-                raise CheckpointError(f"{path} holds a {meta.get('agent')!r} agent ({key}={meta.get(key)!r}); this is "
-                                      f"{self.name} ({key}={mine!r}): use SB3Agent.from_checkpoint(path)")
+        stored = dict(meta, network=meta.get("network", "mlp"))  # checkpoints before the CNN hold MLPs
+        for key, mine in (("algo", self.algo), ("fleet", self.fleet), ("network", self.network)):
+            if stored.get(key) != mine:
+                raise CheckpointError(f"{path} holds a {meta.get('agent')!r} agent ({key}={stored.get(key)!r}); this "
+                                      f"is {self.name} ({key}={mine!r}): use SB3Agent.from_checkpoint(path)")
         try:
-            obs_dim, n_uavs = int(meta["obs_dim"]), int(meta["n_uavs"])
+            obs_shape = tuple(int(s) for s in meta.get("obs_shape") or [meta["obs_dim"]])
+            n_uavs = int(meta["n_uavs"])
             net_arch, activation = [int(u) for u in meta["net_arch"]], str(meta["activation"])
             if activation not in _ACTIVATIONS:
                 raise ValueError(activation)
@@ -432,11 +466,15 @@ class SB3Agent(Agent):
                                   f"({exc})") from None
         if "policy" not in weights:
             raise CheckpointError(f"{path}: weights.pt has no 'policy' state dict")
-        policy = self._standalone_policy(obs_dim, net_arch, activation)
+        try:
+            policy = self._standalone_policy(obs_shape, net_arch, activation)
+        except ValueError as exc:  # e.g. a conv stack over a shape that is not a grid
+            raise CheckpointError(f"{path}: its obs_shape {list(obs_shape)} does not fit a {self.name} network: "
+                                  f"{exc}") from None
         self._load_weights(policy, weights["policy"], f"{path}'s policy weights")
         pretrained = weights.get("pretrained") or None
         if pretrained is not None:
-            self._load_weights(self._standalone_policy(obs_dim, net_arch, activation), pretrained,
+            self._load_weights(self._standalone_policy(obs_shape, net_arch, activation), pretrained,
                                f"{path}'s pre-trained weights")
         policy.set_training_mode(False)
         if self._session is not None:
@@ -444,21 +482,24 @@ class SB3Agent(Agent):
         self._session, self._resume = None, None
         self._policy, self._pretrained = policy, pretrained
         self._arch = (tuple(net_arch), activation)
-        self._obs_dim, self._n_uavs = obs_dim, n_uavs
+        self._obs_shape, self._n_uavs = obs_shape, n_uavs
         self.history = dict(meta.get("history") or self.history)
         self.curve = [CurvePoint(**p) for p in meta.get("curve") or []]
         return self
 
     @classmethod
     def from_checkpoint(cls, path: str | Path, *, device: str = "cpu") -> "SB3Agent":
-        """A new agent of the kind, algo, transfer, tier and seed stored in the checkpoint."""
+        """A new agent of the kind, algo, transfer, tier, seed and overrides (network included) of the checkpoint."""
         meta, _ = load_checkpoint(path)
         from .shared import SharedPPOAgent
 
         kind = SharedPPOAgent if meta.get("fleet") else SB3Agent
         try:
+            overrides = dict(meta.get("overrides") or {})
+            if meta.get("network", "mlp") != "mlp":
+                overrides["network"] = meta["network"]
             agent = kind(algo=meta["algo"], transfer=bool(meta["transfer"]), tier=meta["tier"], device=device,
-                         seed=int(meta["seed"]))
+                         seed=int(meta["seed"]), overrides=overrides or None)
         except (KeyError, ValueError, TypeError) as exc:
             raise CheckpointError(f"{path}: agent.json does not describe a valid agent ({exc})") from None
         return agent.load(path)

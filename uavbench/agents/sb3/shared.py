@@ -50,11 +50,11 @@ class SharedPPOAgent(SB3Agent):
                              f"AoI-drop reward is implemented for single-UAV agents only, got {train_reward!r}")
         return FleetSB3VecEnv(layouts, params, n_uavs=n_uavs, n_envs=n_envs)
 
-    def _obs_dim_of(self, env: Any) -> int:
-        return int(env.observation_space.shape[0]) - 1  # without the ready flag
+    def _obs_shape_of(self, env: Any) -> tuple[int, ...]:
+        return (int(env.observation_space.shape[0]) - 1,)  # without the ready flag
 
-    def _standalone_policy(self, obs_dim: int, net_arch: Sequence[int], activation: str) -> BasePolicy:
-        return super()._standalone_policy(obs_dim + 1, net_arch, activation)
+    def _standalone_policy(self, obs_shape: Sequence[int], net_arch: Sequence[int], activation: str) -> BasePolicy:
+        return super()._standalone_policy((int(obs_shape[0]) + 1,), net_arch, activation)
 
     def _evaluator(self, layout: NDArray[np.float64], params: SystemParams, n_uavs: int) -> Callable[[], Evaluation]:
         env = AoIParallelEnv(sensor_positions=layout, params=params, n_uavs=n_uavs, trail_length=1)
