@@ -1,0 +1,113 @@
+"""Does MLDRL adapt faster than the transfer baselines? The paper's claim, read off the harness's records.
+
+    PYTHONPATH=. python benchmarks/paper_claims.py [--store runs/results.sqlite] [--family paper]
+        [--tier standard] [--out benchmarks/results/paper_claims_paper_standard.md]
+
+For every learned agent: J after adaptation, zero-shot J (before it), the gain J_0 - J, the
+adaptation AUC (mean J over the curve), each as the mean over test tasks of the mean over seeds
+with a 95 % stratified-bootstrap CI (strata: test tasks). Then MLDRL against every other learned
+agent, paired by test task: P(MLDRL's J is lower) with its CI (rliable's probability of
+improvement), and the difference of the gains and of the AUCs with stratified-bootstrap CIs.
+Nothing here scores anything: every number is computed from the records `uavbench run` wrote.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from uavbench.bench.stats import poi_interval, stratified_bootstrap
+from uavbench.bench.store import Store
+
+LEARNED = ("mldrl", "tlppo", "tla2c", "tldqn", "tlppo-shared", "ppo", "a2c", "dqn", "ppo-shared")
+NON_LEARNING = ("tour", "greedy-max-aoi", "random")
+
+
+def _strata(records, agent: str, metric) -> dict[tuple[str, int], list[float]]:
+    out: dict[tuple[str, int], list[float]] = defaultdict(list)
+    for rec in records:
+        if rec.agent == agent and rec.status == "ok":
+            value = metric(rec)
+            if value is not None and np.isfinite(value):
+                out[(rec.task_id, rec.index)].append(float(value))
+    return out
+
+
+def _fmt(iv, digits: int = 0) -> str:
+    return f"{iv.value:,.{digits}f} [{iv.low:,.{digits}f}, {iv.high:,.{digits}f}]"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--store", default="runs/results.sqlite")
+    ap.add_argument("--family", default="paper")
+    ap.add_argument("--tier", default="standard")
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args()
+    store = Store(args.store)
+    records = [r for r in store.records(family=args.family, tier=args.tier)]
+    store.close()
+    metrics = {
+        "J": lambda r: r.metrics.get("J"),
+        "J0": lambda r: r.metrics.get("zero_shot_J"),
+        "gain": lambda r: (None if r.metrics.get("zero_shot_J") is None or r.metrics.get("J") is None
+                           else r.metrics["zero_shot_J"] - r.metrics["J"]),
+        "auc": lambda r: r.metrics.get("adapt_auc"),
+    }
+    agents = [a for a in LEARNED + NON_LEARNING if any(r.agent == a and r.status == "ok" for r in records)]
+    if "mldrl" not in agents:
+        raise SystemExit(f"no ok mldrl records of family {args.family!r}, tier {args.tier!r} in {args.store}")
+    strata = {a: {m: _strata(records, a, f) for m, f in metrics.items()} for a in agents}
+    keys = sorted(strata["mldrl"]["J"])
+    runs = {a: sum(len(v) for v in strata[a]["J"].values()) for a in agents}
+    lines = [f"Family `{args.family}`, tier `{args.tier}`: {len(keys)} test tasks; means over test tasks of the "
+             "mean over seeds, 95 % stratified-bootstrap CIs (strata: test tasks). J lower is better; "
+             "gain = zero-shot J - J (higher: more learnt during adaptation); AUC = mean J over the adaptation "
+             "curve (lower: better while adapting).", "",
+             "| agent | runs | J | zero-shot J | gain | adaptation AUC |", "|---|---:|---:|---:|---:|---:|"]
+    for a in agents:
+        cells = []
+        for m in ("J", "J0", "gain", "auc"):
+            groups = [strata[a][m][k] for k in keys if strata[a][m].get(k)]
+            cells.append(_fmt(stratified_bootstrap(groups, "mean")) if groups else "-")
+        lines.append(f"| {a} | {runs[a]} | " + " | ".join(cells) + " |")
+    lines += ["", "MLDRL against each learned agent, paired by test task (P: probability that a run of MLDRL has "
+              "the lower J; differences: MLDRL minus the other, with CIs):", "",
+              "| MLDRL vs | P(MLDRL's J lower) | gain difference | AUC difference | J difference |",
+              "|---|---:|---:|---:|---:|"]
+    for other in agents:
+        if other == "mldrl" or other in NON_LEARNING:
+            continue
+        shared = [k for k in keys if strata[other]["J"].get(k) and strata["mldrl"]["J"].get(k)]
+        if not shared:
+            continue
+        # higher is better for the probability of improvement: negate J
+        poi = poi_interval([[-v for v in strata["mldrl"]["J"][k]] for k in shared],
+                           [[-v for v in strata[other]["J"][k]] for k in shared])
+        diffs = []
+        for m in ("gain", "auc", "J"):
+            pairs = [(strata["mldrl"][m][k], strata[other][m][k]) for k in shared]
+            # difference of the per-task means, resampling seeds within each task for both agents
+            rng = np.random.default_rng(0)
+            reps = np.zeros(2000)
+            point = np.mean([np.mean(a) - np.mean(b) for a, b in pairs])
+            for a, b in pairs:
+                a, b = np.asarray(a), np.asarray(b)
+                reps += (a[rng.integers(0, a.size, (2000, a.size))].mean(1)
+                         - b[rng.integers(0, b.size, (2000, b.size))].mean(1))
+            reps /= len(pairs)
+            low, high = np.percentile(reps, [2.5, 97.5])
+            diffs.append(f"{point:+,.0f} [{low:+,.0f}, {high:+,.0f}]")
+        lines.append(f"| {other} | {poi.value:.2f} [{poi.low:.2f}, {poi.high:.2f}] | " + " | ".join(diffs) + " |")
+    text = "\n".join(lines)
+    print(text)
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text + "\n")
+
+
+if __name__ == "__main__":
+    main()
