@@ -192,20 +192,24 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_selection_args(p: argparse.ArgumentParser, agents_help: str) -> None:
+    """--tier, --agents, --tasks | --family and --seeds: what `run` and `pretrain` select alike."""
+    p.add_argument("--tier", default="quick", help="budget tier: smoke, quick, standard, paper (default: quick)")
+    p.add_argument("--agents", nargs="+", metavar="REF", default=None, help=agents_help)
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--tasks", nargs="+", metavar="ID", default=None,
+                       help="task variants (default: uavbench/paper-v0)")
+    which.add_argument("--family", default=None, help="every variant of this family")
+    p.add_argument("--seeds", nargs="+", type=int, default=None, help="training seeds (default: 0..tier.seeds-1)")
+
+
 def add_run_command(subparsers: Any) -> None:
     run = subparsers.add_parser(
         "run", help="run the benchmark protocol on agents and tasks, print the leaderboard",
         description="Pre-train, adapt and evaluate agents on held-out test tasks (protocol v0, docs/protocol.md). "
                     "Finished runs are kept in the store and skipped when the command is run again.")
-    run.add_argument("--tier", default="quick", help="budget tier: smoke, quick, standard, paper (default: quick)")
-    run.add_argument("--agents", nargs="+", metavar="REF", default=None,
-                     help="agents: registered names, path/file.py:Class, package.module:Class or entry points "
-                          "(default: every registered agent)")
-    which = run.add_mutually_exclusive_group()
-    which.add_argument("--tasks", nargs="+", metavar="ID", default=None,
-                       help="task variants (default: uavbench/paper-v0)")
-    which.add_argument("--family", default=None, help="every variant of this family")
-    run.add_argument("--seeds", nargs="+", type=int, default=None, help="training seeds (default: 0..tier.seeds-1)")
+    _add_selection_args(run, "agents: registered names, path/file.py:Class, package.module:Class or entry points "
+                             "(default: every registered agent)")
     run.add_argument("--indices", nargs="+", type=int, default=None,
                      help="test task indices (default: 0..tier.test_tasks-1)")
     run.add_argument("--store", default=str(Path("runs") / "results.sqlite"),
@@ -279,14 +283,7 @@ def add_pretrain_command(subparsers: Any) -> None:
         description="Phase 1 of protocol v0 only (same seeding, budget and train tasks as `uavbench run`), then "
                     "save each learned agent to OUT/<variant>/<agent>/seed<k>/ with a provenance.json. Agents "
                     "without save() (the non-learning references) are skipped.")
-    p.add_argument("--tier", default="quick", help="budget tier: smoke, quick, standard, paper (default: quick)")
-    p.add_argument("--agents", nargs="+", metavar="REF", default=None,
-                   help="agents (default: every registered agent; those with nothing to save are skipped)")
-    which = p.add_mutually_exclusive_group()
-    which.add_argument("--tasks", nargs="+", metavar="ID", default=None,
-                       help="task variants (default: uavbench/paper-v0)")
-    which.add_argument("--family", default=None, help="every variant of this family")
-    p.add_argument("--seeds", nargs="+", type=int, default=None, help="training seeds (default: 0..tier.seeds-1)")
+    _add_selection_args(p, "agents (default: every registered agent; those with nothing to save are skipped)")
     p.add_argument("--out", type=Path, required=True, help="checkpoint root folder")
     p.add_argument("--overwrite", action="store_true", help="train again where a checkpoint exists")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
