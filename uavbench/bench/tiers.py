@@ -41,7 +41,8 @@ TIERS: dict[str, Tier] = {
     for t in (
         Tier("smoke", 3_000, 1_500, 2, 1, 1, 3, "seconds per agent: for CI, checks that everything runs"),
         Tier("quick", 40_000, 8_000, 4, 2, 1, 5, "all references on one task variant within ~15 minutes on 2 cores"),
-        Tier("standard", 300_000, 40_000, 8, 5, 3, 9, "the reference leaderboard of a family within ~2 hours on 2 cores"),
+        Tier("standard", 300_000, 40_000, 8, 5, 3, 9,
+             "the reference leaderboard of one task variant (5 test tasks x 3 seeds) within ~2 hours on 2 cores"),
         Tier(
             "paper",
             100 * 20 * 20 * 2 * STEPS_PER_PAPER_EPISODE,  # M=100 meta-iterations, I=20 tasks, W=20 (+W validation)
