@@ -4,10 +4,13 @@
         [--tier standard] [--out benchmarks/results/paper_claims_paper_standard.md]
 
 For every learned agent: J after adaptation, zero-shot J (before it), the gain J_0 - J, the
-adaptation AUC (mean J over the curve), each as the mean over test tasks of the mean over seeds
-with a 95 % stratified-bootstrap CI (strata: test tasks). Then MLDRL against every other learned
-agent, paired by test task: P(MLDRL's J is lower) with its CI (rliable's probability of
-improvement), and the difference of the gains and of the AUCs with stratified-bootstrap CIs.
+adaptation AUC (mean J over the curve), each as the mean over the family's variants of the mean
+over that variant's runs (test tasks x seeds), with a 95 % stratified-bootstrap CI whose strata
+are the variants and whose resampled units are the runs: the CI covers the spread over test
+tasks as well as over seeds (the leaderboard's own CIs stratify by test task, so with one seed
+per task they have zero width). Then MLDRL against every other learned agent, paired by variant:
+P(MLDRL's J is lower) with its CI (rliable's probability of improvement), and the differences
+of the gains, AUCs and J with bootstrap CIs.
 Nothing here scores anything: every number is computed from the records `uavbench run` wrote.
 """
 
@@ -26,13 +29,13 @@ LEARNED = ("mldrl", "tlppo", "tla2c", "tldqn", "tlppo-shared", "ppo", "a2c", "dq
 NON_LEARNING = ("tour", "greedy-max-aoi", "random")
 
 
-def _strata(records, agent: str, metric) -> dict[tuple[str, int], list[float]]:
-    out: dict[tuple[str, int], list[float]] = defaultdict(list)
+def _strata(records, agent: str, metric) -> dict[str, list[float]]:
+    out: dict[str, list[float]] = defaultdict(list)
     for rec in records:
         if rec.agent == agent and rec.status == "ok":
             value = metric(rec)
             if value is not None and np.isfinite(value):
-                out[(rec.task_id, rec.index)].append(float(value))
+                out[rec.task_id].append(float(value))
     return out
 
 
@@ -63,8 +66,9 @@ def main() -> None:
     strata = {a: {m: _strata(records, a, f) for m, f in metrics.items()} for a in agents}
     keys = sorted(strata["mldrl"]["J"])
     runs = {a: sum(len(v) for v in strata[a]["J"].values()) for a in agents}
-    lines = [f"Family `{args.family}`, tier `{args.tier}`: {len(keys)} test tasks; means over test tasks of the "
-             "mean over seeds, 95 % stratified-bootstrap CIs (strata: test tasks). J lower is better; "
+    lines = [f"Family `{args.family}`, tier `{args.tier}`, {len(keys)} variant(s): means over variants of the mean "
+             "over their runs (test tasks x seeds), 95 % stratified-bootstrap CIs (strata: variants; resampled: "
+             "runs). J lower is better; "
              "gain = zero-shot J - J (higher: more learnt during adaptation); AUC = mean J over the adaptation "
              "curve (lower: better while adapting).", "",
              "| agent | runs | J | zero-shot J | gain | adaptation AUC |", "|---|---:|---:|---:|---:|---:|"]
@@ -74,7 +78,7 @@ def main() -> None:
             groups = [strata[a][m][k] for k in keys if strata[a][m].get(k)]
             cells.append(_fmt(stratified_bootstrap(groups, "mean")) if groups else "-")
         lines.append(f"| {a} | {runs[a]} | " + " | ".join(cells) + " |")
-    lines += ["", "MLDRL against each learned agent, paired by test task (P: probability that a run of MLDRL has "
+    lines += ["", "MLDRL against each learned agent, paired by variant (P: probability that a run of MLDRL has "
               "the lower J; differences: MLDRL minus the other, with CIs):", "",
               "| MLDRL vs | P(MLDRL's J lower) | gain difference | AUC difference | J difference |",
               "|---|---:|---:|---:|---:|"]
