@@ -24,6 +24,7 @@ import torch
 from numpy.typing import NDArray
 
 from ..base import Agent, AgentContext
+from ..sampling import sample_from_logits
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from .config import MLDRLConfig
 from .nets import forward_obs, obs_mode_of
@@ -226,8 +227,7 @@ class MLDRLAgent(Agent):
         else:
             # without a context: a generator of the seed made afresh, so act() is a function of obs
             rng = context.rng if context is not None else np.random.default_rng(self.config.seed)
-            gumbel = -np.log(-np.log(np.clip(rng.random(logits.shape), 1e-300, 1.0)))
-            a = (logits + gumbel).argmax(-1)
+            a = sample_from_logits(logits, rng)
         a = a.astype(np.int64)
         return a if squeeze else a[:, None]
 

@@ -36,6 +36,7 @@ from ...core.params import SystemParams
 from ...envs.vector import AoIVectorEnv
 from ...tasks.types import Task
 from ..base import Agent, AgentContext
+from ..sampling import sample_from_logits
 from .budget import (CurvePoint, CurveRecorder, StepsExploration, curve_steps, fit_rollout, train_off_policy,
                      train_on_policy)
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
@@ -217,8 +218,7 @@ class SB3Agent(Agent):
             x = th.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device)
             logits = self._policy.get_distribution(x).distribution.logits.double().cpu().numpy()
         rng = np.random.default_rng(self.seed) if rng is None else rng
-        gumbel = -np.log(-np.log(np.clip(rng.random(logits.shape), 1e-300, 1.0)))
-        return (logits + gumbel).argmax(-1).astype(np.int64).reshape(len(obs))
+        return sample_from_logits(logits, rng).reshape(len(obs))
 
     # ------------------------------------------------------------------ models and policies
     def _make_model(self, cfg: SB3Config, env: Any, budget: int, n_uavs: int):
