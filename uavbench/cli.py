@@ -495,10 +495,63 @@ def add_render_command(subparsers: Any) -> None:
     p.set_defaults(handler=_render)
 
 
+# uavbench evaluate -------------------------------------------------------------------------------
+def _evaluate(args: argparse.Namespace) -> int:
+    from .agents import evaluate
+    from .agents.checkpoint import CheckpointError
+    from .agents.saved import load_saved_agent
+    from .bench.records import eval_seed
+
+    try:
+        agent = load_saved_agent(args.checkpoint)
+    except CheckpointError as exc:
+        raise ValueError(str(exc)) from None
+    provenance = args.checkpoint / "provenance.json"
+    meta = json.loads(provenance.read_text()) if provenance.is_file() else {}
+    task = args.task or meta.get("task_id")
+    if not task:
+        raise ValueError(f"{args.checkpoint} has no provenance.json naming its task: give --task ID")
+    train_seed = int(meta.get("seed", 0))
+    seed = args.seed if args.seed is not None else eval_seed(train_seed)
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    res = evaluate(agent, task, args.split, args.index, episodes=args.episodes, seed=seed, phase=args.phase,
+                   bound=False)
+    summary = {"checkpoint": str(args.checkpoint), "agent": meta.get("agent", type(agent).__name__), "task": task,
+               "split": args.split, "index": args.index, "phase": args.phase, "episodes": args.episodes,
+               "seed": seed, **{name: res.mean(name) for name in ("J", "time_avg_aoi", "time_max_aoi")},
+               "J_per_episode": [float(x) for x in res.J]}
+    if args.json:
+        print(json.dumps(summary, indent=1))
+    else:
+        print(f"{summary['agent']} on {task} {args.split} #{args.index} ({args.phase}), {args.episodes} episode(s), "
+              f"seed {seed}: J = {summary['J']:.1f}, time-avg AoI {summary['time_avg_aoi']:.1f} s, "
+              f"time-max AoI {summary['time_max_aoi']:.1f} s")
+    return 0
+
+
+def add_evaluate_command(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "evaluate", help="evaluate a saved agent (a checkpoint folder) on one task, without training",
+        description="Load CHECKPOINT_DIR (written by `uavbench pretrain` or an agent's save) and print its J and AoI "
+                    "metrics on one task. The seed defaults to the harness's evaluation seed of the checkpoint's "
+                    "training seed, so a zero-shot record is reproduced.")
+    p.add_argument("checkpoint", metavar="CHECKPOINT_DIR", type=Path, help="a checkpoint folder")
+    p.add_argument("--task", default=None, metavar="ID", help="task id (default: the one in provenance.json)")
+    p.add_argument("--split", choices=("train", "test"), default="test", help="which split (default: test)")
+    p.add_argument("--index", type=int, default=0, help="index within the split (default: 0)")
+    p.add_argument("--phase", choices=("before", "after"), default="after", help="layout (default: after the disaster)")
+    p.add_argument("--episodes", type=int, default=8, help="evaluation episodes (default: 8)")
+    p.add_argument("--seed", type=int, default=None, help="seed of the agent's randomness (default: the harness's)")
+    p.add_argument("--json", action="store_true", help="print JSON (key \"J\": the mean J)")
+    p.set_defaults(handler=_evaluate)
+
+
 #: Subcommand builders, in the order `uavbench --help` lists them.
 COMMANDS: list[Callable[[Any], None]] = [
     add_tasks_command, add_run_command, add_pretrain_command,
     add_submit_command, add_verify_command, add_leaderboard_command, add_plot_command, add_render_command,
+    add_evaluate_command,
 ]
 
 

@@ -36,3 +36,4 @@ _register_references()
 # The learned references register themselves without importing torch (it loads on first use).
 from . import mldrl as _mldrl  # noqa: E402,F401
 from . import sb3 as _sb3  # noqa: E402,F401
+from . import native as _native  # noqa: E402,F401

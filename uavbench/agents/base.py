@@ -163,6 +163,7 @@ class Agent(ABC):
       name:        the registry name (informational; `make_agent` sets nothing).
       privileged:  True if the agent reads `context.world` (knows the sensor map).
       obs_mode:    the observation mode the agent wants: "paper" (default) or "grid".
+      training_note: a note the leaderboards show beside the name (e.g. "imitation start").
 
     The harness owns the environments and the budgets; an agent must never step an env
     beyond the budget it is given, and never mutate anything it is handed.
@@ -170,6 +171,9 @@ class Agent(ABC):
 
     name: ClassVar[str] = ""
     privileged: ClassVar[bool] = False
+    training_note: ClassVar[str] = ""
+    """How the agent learns besides RL on its own reward, when it matters to a reader (e.g. an
+    imitation start); shown beside its name on the leaderboards. Empty for most agents."""
     obs_mode: str = "paper"
 
     def pretrain(self, train_tasks: Sequence[Any], env_factory: Callable[..., Any] | None = None,

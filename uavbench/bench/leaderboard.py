@@ -162,10 +162,12 @@ class AgentRow:
     prob_improvement: Interval | None = None
     agent_ref: str = ""
     failure_reasons: list[str] = field(default_factory=list)
+    training_note: str = ""
 
     @property
     def label(self) -> str:
-        return f"{self.agent} (submission)" if self.submission else self.agent
+        name = f"{self.agent} (submission)" if self.submission else self.agent
+        return f"{name} †" if self.training_note else name
 
 
 @dataclass
@@ -235,6 +237,7 @@ def _rows(records: Sequence[Mapping[str, Any]], seed: int) -> tuple[list[AgentRo
             zero_shot_J=s.zero_shot_J, adapt_auc=s.adapt_auc, gap=s.gap, normalized=s.normalized,
             prob_improvement=s.poi, agent_ref=s.agent_ref,
             failure_reasons=[_reason_line(r.to_dict()) for r in mine if not r.ok],
+            training_note=next((r.training_note for r in mine if r.training_note), ""),
         )
         rows.append(row)
         if s.best_reference is not None and s.agent_ref == s.best_reference:
@@ -370,6 +373,9 @@ def render_markdown(family: str, boards: Sequence[Board], plots: Mapping[str, Se
         out += [f"## {section_title(board)}", ""]
         out += _table(board.rows, board.best_reference)
         out.append("")
+        notes = [f"- † {row.agent}: {row.training_note}" for row in board.rows if row.training_note]
+        if notes:
+            out += notes + [""]
         recs = board.records
         tasks = _distinct(recs, "task_id")
         n_tasks = _count(len({_stratum(r) for r in recs}), "test task")

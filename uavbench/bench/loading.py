@@ -66,6 +66,12 @@ class AgentFactory:
         value = getattr(self.factory, "privileged", None) if inspect.isclass(self.factory) else None
         return None if value is None else bool(value)
 
+    @property
+    def training_note(self) -> str:
+        """The factory's (class or function) `training_note`, "" when it has none."""
+        note = getattr(self.factory, "training_note", "")
+        return note if isinstance(note, str) else ""
+
     def __call__(self, **config: Any) -> Agent:
         agent = self.factory(**config)
         if not isinstance(agent, Agent):

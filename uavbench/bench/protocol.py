@@ -70,6 +70,8 @@ class Job:
     """versions, git_commit, manifest_hash: recorded in every record."""
     preload: tuple[str, ...] = ()
     """Modules to import before loading the agent (where a registered name was registered)."""
+    training_note: str = ""
+    """The agent's `training_note` (shown on the leaderboards)."""
 
     @property
     def label(self) -> str:
@@ -121,7 +123,7 @@ def _record(job: Job, cell: Cell, status: str, reason: str, *, privileged: bool 
         eval_seed=eval_seed(job.seed),
         budgets={"pretrain_steps": tier.pretrain_steps, "adapt_steps": tier.adapt_steps,
                  "eval_episodes": tier.eval_episodes, "curve_points": tier.curve_points},
-        timings=timings or {}, traceback=tb,
+        timings=timings or {}, traceback=tb, training_note=job.training_note,
     )
 
 
@@ -412,7 +414,8 @@ def run_protocol(
                 for seed, seed_cells in by_seed.items():
                     job = Job(ref, factory.load_ref if factory else ref, factory.name if factory else ref,
                               bool(factory.privileged) if factory else False, tid, seed, tier_obj.name,
-                              tuple(seed_cells), context, _preload(factory))
+                              tuple(seed_cells), context, _preload(factory),
+                              factory.training_note if factory else "")
                     if factory is None:
                         broken.extend(failure_record(job, c, "failed", load_error) for c in seed_cells)
                     else:

@@ -108,6 +108,8 @@ class RunRecord:
     timings: dict[str, float] = field(default_factory=dict)
     """Seconds per phase: pretrain_s (shared by the job's cells), adapt_s, eval_s."""
     traceback: str | None = None
+    training_note: str = ""
+    """The agent's `training_note` (e.g. "imitation start ..."), shown beside its name on the leaderboards."""
     """The end of the Python traceback of a failed run (None otherwise)."""
     schema: int = SCHEMA_VERSION
 

@@ -117,8 +117,6 @@ class GridObserver:
         self.high_aoi = aoi_obs_high(sim)
         self._buf = np.zeros((b, k) + self.shape, dtype=np.float32)
         self._count = sim.cell_count[:, :-1].astype(np.float32)                     # (B, J)
-        self._occupied = self._count > 0
-        self._rows_k = np.repeat(np.arange(b)[:, None], k, axis=1)
 
     def low_high(self) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
         low = np.zeros(self.shape, dtype=np.float32)
@@ -130,27 +128,42 @@ class GridObserver:
 
     def __call__(self) -> NDArray[np.float32]:
         sim = self.sim
-        b, k, j, c = sim.n_envs, sim.n_uavs, sim.n_cells, sim.cells_per_side
-        inv_t = 1.0 / sim.params.horizon_s
-        sensors = sim._cell_sensors[:, :j, :]                                         # (B, J, cmax)
-        g = np.take_along_axis(sim.gen_time, sensors.reshape(b, -1), axis=1).reshape(sensors.shape)
-        filled = np.isfinite(g)
-        age = np.where(filled, sim.t[:, None, None] - g, 0.0) * inv_t
-        mean_age = age.sum(axis=2) / np.maximum(self._count, 1.0)
-        max_age = age.max(axis=2)
-        buf = self._buf
-        buf[:, :, 0] = mean_age.reshape(b, 1, c, c)
-        buf[:, :, 1] = max_age.reshape(b, 1, c, c)
-        buf[:, :, 2] = self._count.reshape(b, 1, c, c)
-        buf[:, :, 3:5] = 0.0
-        flat_self = buf[:, :, 3].reshape(b, k, j)
-        flat_self[self._rows_k, np.arange(k)[None, :].repeat(b, 0), sim.uav_cell] = 1.0
-        if k > 1:
-            occupancy = np.zeros((b, j), dtype=np.float32)
-            np.add.at(occupancy, (self._rows_k, sim.uav_cell), 1.0)
-            buf[:, :, 4] = (occupancy[:, None, :] - flat_self).reshape(b, k, c, c)
-        buf[:, :, 5] = (np.maximum(sim.params.horizon_s - sim.t, 0.0) * inv_t)[:, None, None, None]
-        return buf
+        _write_grid_obs(sim.t, sim.gen_time, sim._cell_sensors, self._count, sim.uav_cell, sim.params.horizon_s,
+                        self._buf.reshape(sim.n_envs, sim.n_uavs, len(GRID_CHANNELS), sim.n_cells))
+        return self._buf
+
+
+@njit(cache=True, nogil=True)
+def _write_grid_obs(t, gen_time, cell_sensors, count, uav_cell, horizon, out):
+    """Fill out (B, K, 6, J): the grid channels of the module doc, cell by cell."""
+    n_envs, n_uavs, _, n_cells = out.shape
+    cmax = cell_sensors.shape[2]
+    inv_t = 1.0 / horizon
+    for b in range(n_envs):
+        remaining = max(horizon - t[b], 0.0) * inv_t
+        for j in range(n_cells):
+            total = 0.0
+            top = 0.0
+            for s in range(cmax):
+                g = gen_time[b, cell_sensors[b, j, s]]
+                if np.isfinite(g):
+                    age = (t[b] - g) * inv_t
+                    total += age
+                    if age > top:
+                        top = age
+            mean = total / max(count[b, j], 1.0)
+            for k in range(n_uavs):
+                out[b, k, 0, j] = mean
+                out[b, k, 1, j] = top
+                out[b, k, 2, j] = count[b, j]
+                out[b, k, 3, j] = 0.0
+                out[b, k, 4, j] = 0.0
+                out[b, k, 5, j] = remaining
+        for k in range(n_uavs):
+            out[b, k, 3, uav_cell[b, k]] = 1.0
+            for other in range(n_uavs):
+                if other != k:
+                    out[b, k, 4, uav_cell[b, other]] += 1.0
 
 
 def make_observer(sim: BatchedSim, mode: str) -> PaperObserver | GridObserver:

@@ -126,6 +126,11 @@ class SystemParams:
         return self.decision_time_s + self.flight_time_s
 
     @property
+    def max_decisions(self) -> int:
+        """Upper bound on one UAV's decisions in an episode: every move lasts at least phi + l/v."""
+        return int(math.ceil(self.horizon_s / self.move_time_s - 1e-9)) + 1
+
+    @property
     def noise_power_w(self) -> float:
         return dbm_to_watt(self.noise_power_dbm)
 

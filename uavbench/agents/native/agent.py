@@ -1,0 +1,306 @@
+"""Agents trained by the native batched trainer, behind the `Agent` interface (docs/native.md).
+
+    agent = NativeAgent(tier="standard")              # cellpick: cell picker, greedy-imitation start, PPO
+    agent.pretrain(train_tasks, None, 300_000)        # on the train tasks' layouts, within the budget
+    agent.adapt(test_task_or_env, 8_000)              # PPO fine-tuning on the new layout
+    actions = agent.act(obs, context)                 # (B, 1, *obs) -> (B, 1)
+    agent.save("ckpt/"); NativeAgent.load("ckpt/")
+
+Learned, not privileged: they act on observations only (the grid observation for the cell
+picker, the paper observation for the move policy). They build their own `BatchedSim`s from
+the layouts they are handed (the harness meters every simulator step); single-UAV (K = 1).
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Callable, Sequence
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+
+from ...core.params import SystemParams
+from ..base import Agent, AgentContext
+from ..checkpoint import CheckpointError, library_versions, load_checkpoint_dir, save_checkpoint_dir
+from ..sampling import sample_from_logits
+from .config import NativeConfig
+from .controllers import CELL_FEATURES, CellController, MoveController
+from .networks import CellScorer, MovePolicy
+from .ppo import NativeTrainer
+from . import IMITATION_NOTE
+from .teachers import make_teacher
+
+__all__ = ["NativeAgent", "FORMAT", "FORMAT_VERSION", "META_FILE"]
+
+FORMAT = "uavbench-native"
+FORMAT_VERSION = 1
+META_FILE = "native.json"
+
+
+def _layout_and_params(target: Any) -> tuple[NDArray[np.float64], SystemParams]:
+    """The post-disaster layout and parameters of a Task, or the layout of a single-UAV uavbench env."""
+    if hasattr(target, "after") and hasattr(target, "params") and hasattr(target, "layout"):
+        return np.asarray(target.after, dtype=np.float64), target.params
+    base = getattr(target, "unwrapped", target)
+    scenario = getattr(base, "scenario", None)
+    if scenario is None:
+        raise TypeError(f"adapt takes a uavbench Task or a uavbench env, got {type(target).__name__}")
+    if scenario.n_uavs != 1:
+        raise ValueError(f"the native agents are single-UAV; this env has K = {scenario.n_uavs} UAVs")
+    return np.asarray(scenario.positions, dtype=np.float64), scenario.params
+
+
+class NativeAgent(Agent):
+    """A policy trained by the native PPO trainer: the cell picker (default) or the paper's move MLP.
+
+    Args:
+      config: a `NativeConfig` (or a dict of its fields); default: the preset of `tier`.
+      tier: name of a budget tier whose preset (`NativeConfig.for_tier`) is the base configuration.
+      seed: seeds the network's initialisation, the rollouts' layouts and draws, and the minibatches.
+      **changes: `NativeConfig` or `PPOConfig` fields overriding the base configuration.
+    """
+
+    name = "cellpick"
+    privileged = False
+    obs_mode = "grid"
+    training_note = IMITATION_NOTE
+
+    def __init__(self, config: NativeConfig | dict | None = None, *, tier: str | None = None, seed: int = 0,
+                 **changes: Any) -> None:
+        if isinstance(config, dict):
+            config = NativeConfig.from_dict(config)
+        if config is not None and not isinstance(config, NativeConfig):
+            raise TypeError(f"config must be a NativeConfig, a dict or None, got {type(config).__name__}")
+        base = config if config is not None else NativeConfig.for_tier(tier)
+        try:
+            self.config = base.replace(**changes) if changes else base
+        except TypeError as exc:
+            raise TypeError(f"unknown native-agent setting: {exc}; accepted: the NativeConfig and PPOConfig "
+                            "fields") from None
+        self.seed = int(seed)
+        self.obs_mode = self.config.obs_mode
+        self.params: SystemParams | None = None
+        self.net: torch.nn.Module | None = None
+        self.history: list[dict[str, Any]] = []
+        self.learning_curve: list[dict[str, Any]] = []
+        self.total_steps = 0
+        self._adapt_key: bytes | None = None
+        self._adapt_trainer: NativeTrainer | None = None
+        self._controller: Any = None
+        self._started = False
+
+    def __repr__(self) -> str:
+        c = self.config
+        return (f"{type(self).__name__}(controller={c.controller!r}, teacher={c.teacher!r}, "
+                f"n_envs={c.ppo.n_envs}, seed={self.seed})")
+
+    # ------------------------------------------------------------------ building
+    def _make_controller(self, params: SystemParams, n: int):
+        if self.config.controller == "cell":
+            return CellController(params, n, self.config.max_candidates)
+        return MoveController(params, n)
+
+    def _ensure_net(self, params: SystemParams, n_sensors: int) -> torch.nn.Module:
+        if self.params is not None and self.params != params:
+            raise ValueError("this agent was trained under other SystemParams (another grid, horizon, ...): "
+                             "train one agent per task variant")
+        if self.net is None:
+            with torch.random.fork_rng(devices=[]):
+                torch.manual_seed(self.seed)
+                if self.config.controller == "cell":
+                    self.net = CellScorer(len(CELL_FEATURES), self.config.width)
+                else:
+                    self.net = MovePolicy(n_sensors + 2 * params.n_cells + 1, self.config.hidden)
+            self.params = params
+        elif self.config.controller == "move" and self.net.obs_dim != n_sensors + 2 * params.n_cells + 1:
+            raise ValueError(f"this agent's MLP reads {self.net.obs_dim} numbers; the task's paper observation has "
+                             f"{n_sensors + 2 * params.n_cells + 1} (another number of sensors?)")
+        return self.net
+
+    def _trainer(self, params: SystemParams, seed: int, lr: float | None = None, n_envs: int | None = None
+                 ) -> NativeTrainer:
+        ppo = self.config.ppo
+        if lr is not None or n_envs is not None:
+            ppo = ppo.replace(lr=lr if lr is not None else ppo.lr, n_envs=n_envs if n_envs is not None else ppo.n_envs)
+        teacher = make_teacher(self.config.teacher)
+        return NativeTrainer(self.net, self._make_controller, params, ppo, seed=seed, teacher=teacher)
+
+    def _threads(self):
+        agent = self
+
+        class _Threads:
+            def __enter__(self):
+                self.before = torch.get_num_threads()
+                if agent.config.threads:
+                    torch.set_num_threads(int(agent.config.threads))
+
+            def __exit__(self, *exc):
+                torch.set_num_threads(self.before)
+
+        return _Threads()
+
+    # ------------------------------------------------------------------ Agent interface
+    def pretrain(self, train_tasks: Sequence[Any], env_factory: Callable[..., Any] | int | None = None,
+                 budget_steps: int | None = None, *, on_iteration: Callable[[dict[str, Any]], None] | None = None
+                 ) -> list[dict[str, Any]]:
+        """Imitation (the configured share of the budget), then PPO, on the train tasks' layouts.
+
+        `env_factory` is accepted for the interface and unused (the agent builds its own batched
+        simulators); `pretrain(tasks, budget)` also works. Returns the per-iteration history.
+        """
+        if budget_steps is None and isinstance(env_factory, (int, np.integer)) and not isinstance(env_factory, bool):
+            budget_steps = int(env_factory)
+        if budget_steps is None or budget_steps < 0:
+            raise TypeError("pretrain needs budget_steps (env steps, >= 0)")
+        tasks = list(train_tasks)
+        if not tasks:
+            raise ValueError("pretrain needs at least one train task")
+        params = tasks[0].params
+        if any(t.params != params for t in tasks[1:]):
+            raise ValueError("all train tasks must share their SystemParams (one family variant)")
+        layouts = [np.asarray(t.layout(phase), dtype=np.float64) for t in tasks for phase in self.config.pretrain_phases]
+        self._ensure_net(params, len(layouts[0]))
+        trainer = self._trainer(params, self.seed)
+        imitation = int(budget_steps * self.config.ppo.imitation_fraction) if self.config.teacher else 0
+        with self._threads():
+            if imitation:
+                trainer.train(layouts, imitation, phase="imitation", on_iteration=on_iteration)
+            trainer.train(layouts, int(budget_steps) - trainer.total_steps, phase="ppo", on_iteration=on_iteration)
+        self.total_steps += trainer.total_steps
+        self.history.extend(trainer.history)
+        self._adapt_key = None
+        return trainer.history
+
+    def adapt(self, env: Any, budget_steps: int) -> list[dict[str, Any]]:
+        """PPO on the new task's layout within `budget_steps` more env steps; returns this call's iterations.
+
+        The first call on a task starts from the pre-trained policy; later calls on the same
+        task continue (same optimiser state). Unused budget of a call is not carried over.
+        """
+        layout, params = _layout_and_params(env)
+        if not self.config.adapt or budget_steps < params.max_decisions:
+            return []
+        self._ensure_net(params, len(layout))
+        key = layout.tobytes()
+        if self._adapt_key != key or self._adapt_trainer is None:
+            self._adapt_trainer = self._trainer(params, self.seed + 1, lr=self.config.adapt_lr,
+                                                n_envs=self.config.adapt_n_envs)
+            self._adapt_key = key
+        trainer = self._adapt_trainer
+        before = trainer.total_steps
+        with self._threads():
+            logs = trainer.train([layout], int(budget_steps), phase="ppo")
+        self.total_steps += trainer.total_steps - before
+        self.learning_curve.extend(logs)
+        return logs
+
+    def reset(self, context: AgentContext) -> None:
+        if context.obs_mode != self.obs_mode:
+            raise ValueError(f"{self.name} acts on the {self.obs_mode} observation, got obs_mode={context.obs_mode!r}")
+        if context.n_uavs != 1:
+            raise ValueError(f"{self.name} is a single-UAV agent; this batch has K = {context.n_uavs} UAVs")
+        if self.params is None:
+            raise RuntimeError(f"{self.name} has no policy yet: call pretrain, adapt or NativeAgent.load first")
+        self._controller = self._make_controller(self.params, context.n_envs)
+        self._started = False
+
+    def act(self, obs: NDArray[np.float32], context: AgentContext) -> NDArray[np.int64]:
+        """(B, 1, *obs) -> (B, 1) moves; new choices only for the copies whose previous one is done."""
+        if self.net is None or self.params is None:
+            raise RuntimeError(f"{self.name} has no policy yet: call pretrain, adapt or NativeAgent.load first")
+        x = np.asarray(obs, dtype=np.float32)
+        if x.ndim < 3 or x.shape[1] != 1:
+            raise ValueError(f"{self.name} is a single-UAV agent: expected observations (B, 1, ...), got {x.shape}")
+        x = x[:, 0]
+        if self._controller is None or self._controller.n_envs != len(x):
+            self.reset(context)
+        ctrl = self._controller
+        if not self._started:
+            ctrl.start(x)
+            self._started = True
+        ctrl.observe(x)
+        rows = np.flatnonzero(ctrl.needs_decision())
+        if rows.size:
+            inputs = ctrl.inputs(x, rows)
+            with torch.no_grad():
+                logits, _ = self.net({k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in inputs.items()})
+            logits = logits.double().numpy()
+            choice = logits.argmax(-1) if self.config.act_mode == "greedy" else sample_from_logits(logits, context.rng)
+            ctrl.apply(rows, choice.astype(np.int64))
+        return ctrl.moves()[:, None]
+
+    # ------------------------------------------------------------------ checkpoints
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the agent (config, system parameters, weights, history) to the directory `path`."""
+        if self.net is None or self.params is None:
+            raise RuntimeError("nothing to save: call pretrain or adapt first")
+        meta = {"agent": self.name, "config": self.config.to_dict(), "seed": self.seed,
+                "system_params": self.params.to_dict(), "n_sensors": self._n_sensors(),
+                "history": self.history, "learning_curve": self.learning_curve, "total_env_steps": self.total_steps}
+        save_checkpoint_dir(path, self.net.state_dict(), meta, format=FORMAT, format_version=FORMAT_VERSION,
+                            meta_file=META_FILE, versions=library_versions())
+
+    def _n_sensors(self) -> int | None:
+        if isinstance(self.net, MovePolicy):
+            return int(self.net.obs_dim - 2 * self.params.n_cells - 1)
+        return None
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, **changes: Any) -> "NativeAgent":
+        """A new agent from a checkpoint directory (a CheckpointError if it is not a valid one).
+
+        `changes` may override run-time settings (e.g. act_mode, adapt).
+        """
+        meta, tensors = load_checkpoint_dir(path, format=FORMAT, format_version=FORMAT_VERSION,
+                                            kind_name="a native-agent checkpoint", meta_file=META_FILE)
+        try:
+            config = NativeConfig.from_dict(meta["config"])
+            params = SystemParams(**meta["system_params"])
+            seed = int(meta.get("seed", 0))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CheckpointError(f"{path}: invalid configuration in the checkpoint: {exc}") from None
+        agent_cls = _AGENT_CLASSES.get(str(meta.get("agent")), cls)
+        agent = agent_cls(config, seed=seed, **changes)
+        n_sensors = meta.get("n_sensors") or 0
+        agent._ensure_net(params, int(n_sensors))
+        try:
+            agent.net.load_state_dict(tensors)
+        except RuntimeError as exc:
+            raise CheckpointError(f"{path}: the weights do not fit the network of its configuration: {exc}") from None
+        agent.history = list(meta.get("history") or [])
+        agent.learning_curve = list(meta.get("learning_curve") or [])
+        agent.total_steps = int(meta.get("total_env_steps", 0))
+        return agent
+
+
+class CellPickRLAgent(NativeAgent):
+    """cellpick-rl: the cell picker trained by PPO alone (no imitation), the control of `cellpick`."""
+
+    name = "cellpick-rl"
+    training_note = ""
+
+    def __init__(self, config: NativeConfig | dict | None = None, *, tier: str | None = None, seed: int = 0,
+                 **changes: Any) -> None:
+        if config is None:
+            config = NativeConfig.for_tier(tier, teacher=None)
+        super().__init__(config, tier=tier, seed=seed, **changes)
+
+
+class NativePPOAgent(NativeAgent):
+    """ppo-mlp: the paper's MLP over the paper observation, four moves (out-of-area masked), native PPO."""
+
+    name = "ppo-mlp"
+    obs_mode = "paper"
+    training_note = ""
+
+    def __init__(self, config: NativeConfig | dict | None = None, *, tier: str | None = None, seed: int = 0,
+                 **changes: Any) -> None:
+        if config is None:
+            config = NativeConfig.for_tier(tier, controller="move", teacher=None, pretrain_phases=("before",))
+        super().__init__(config, tier=tier, seed=seed, **changes)
+
+
+_AGENT_CLASSES: dict[str, type[NativeAgent]] = {
+    cls.name: cls for cls in (NativeAgent, CellPickRLAgent, NativePPOAgent)
+}

@@ -1,0 +1,61 @@
+"""Load any saved reference agent from its checkpoint folder, whatever kind wrote it.
+
+`load_saved_agent(folder)` recognises the folder by its metadata file: `native.json` (the native
+trainer's agents), `mldrl.json` (MLDRL) or `agent.json` (the SB3 baselines). A folder that holds
+none of them, or a damaged checkpoint, is a `CheckpointError` saying so.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from .base import Agent
+
+__all__ = ["load_saved_agent", "saved_agent_kind", "CHECKPOINT_KINDS"]
+
+#: metadata file -> the kind of agent that writes it.
+CHECKPOINT_KINDS: dict[str, str] = {"native.json": "native", "mldrl.json": "mldrl", "agent.json": "sb3"}
+
+
+def _error(message: str) -> Exception:
+    from .checkpoint import CheckpointError
+
+    return CheckpointError(message)
+
+
+def saved_agent_kind(folder: str | Path) -> str:
+    """"native", "mldrl" or "sb3": which kind of checkpoint `folder` is (a CheckpointError if none)."""
+    root = Path(folder)
+    if not root.exists():
+        raise _error(f"no checkpoint at {root}: the folder does not exist")
+    if not root.is_dir():
+        raise _error(f"{root} is a file; a checkpoint is a folder (e.g. leaderboards/paper/checkpoints/"
+                     "<tier>/<variant>/<agent>/seed0)")
+    for meta_file, kind in CHECKPOINT_KINDS.items():
+        if (root / meta_file).is_file():
+            return kind
+    found = ", ".join(sorted(p.name for p in root.iterdir())[:6]) or "nothing"
+    raise _error(f"{root} is not a uavbench checkpoint: it has none of {', '.join(CHECKPOINT_KINDS)} "
+                 f"(it holds {found})")
+
+
+def load_saved_agent(folder: str | Path, **changes: Any) -> Agent:
+    """The agent saved in `folder`, ready to act (and to adapt further); `changes` go to the native loader."""
+    kind = saved_agent_kind(folder)
+    if kind == "native":
+        from .native.agent import NativeAgent
+
+        return NativeAgent.load(folder, **changes)
+    if kind == "mldrl":
+        from .mldrl import MLDRLAgent
+
+        return MLDRLAgent.load(folder)
+    from .sb3.agent import SB3Agent
+
+    try:
+        json.loads((Path(folder) / "agent.json").read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise _error(f"{Path(folder) / 'agent.json'} is corrupted: not valid JSON ({exc})") from None
+    return SB3Agent.from_checkpoint(folder)
