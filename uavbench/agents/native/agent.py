@@ -87,6 +87,7 @@ class NativeAgent(Agent):
         self.total_steps = 0
         self._adapt_key: bytes | None = None
         self._adapt_trainer: NativeTrainer | None = None
+        self._pretrainer: NativeTrainer | None = None
         self._controller: Any = None
         self._started = False
 
@@ -109,7 +110,7 @@ class NativeAgent(Agent):
             with torch.random.fork_rng(devices=[]):
                 torch.manual_seed(self.seed)
                 if self.config.controller == "cell":
-                    self.net = CellScorer(len(CELL_FEATURES), self.config.width)
+                    self.net = CellScorer(len(CELL_FEATURES), self.config.width, self.config.attention)
                 else:
                     self.net = MovePolicy(n_sensors + 2 * params.n_cells + 1, self.config.hidden)
             self.params = params
@@ -147,7 +148,8 @@ class NativeAgent(Agent):
         """Imitation (the configured share of the budget), then PPO, on the train tasks' layouts.
 
         `env_factory` is accepted for the interface and unused (the agent builds its own batched
-        simulators); `pretrain(tasks, budget)` also works. Returns the per-iteration history.
+        simulators); `pretrain(tasks, budget)` also works. A second call continues the same
+        training (optimiser, generator). Returns this call's per-iteration history.
         """
         if budget_steps is None and isinstance(env_factory, (int, np.integer)) and not isinstance(env_factory, bool):
             budget_steps = int(env_factory)
@@ -161,16 +163,21 @@ class NativeAgent(Agent):
             raise ValueError("all train tasks must share their SystemParams (one family variant)")
         layouts = [np.asarray(t.layout(phase), dtype=np.float64) for t in tasks for phase in self.config.pretrain_phases]
         self._ensure_net(params, len(layouts[0]))
-        trainer = self._trainer(params, self.seed)
+        if self._pretrainer is None:
+            self._pretrainer = self._trainer(params, self.seed)
+        trainer = self._pretrainer
+        start, logged = trainer.total_steps, len(trainer.history)
         imitation = int(budget_steps * self.config.ppo.imitation_fraction) if self.config.teacher else 0
         with self._threads():
             if imitation:
                 trainer.train(layouts, imitation, phase="imitation", on_iteration=on_iteration)
-            trainer.train(layouts, int(budget_steps) - trainer.total_steps, phase="ppo", on_iteration=on_iteration)
-        self.total_steps += trainer.total_steps
-        self.history.extend(trainer.history)
+            trainer.train(layouts, int(budget_steps) - (trainer.total_steps - start), phase="ppo",
+                          on_iteration=on_iteration)
+        self.total_steps += trainer.total_steps - start
+        new = trainer.history[logged:]
+        self.history.extend(new)
         self._adapt_key = None
-        return trainer.history
+        return new
 
     def adapt(self, env: Any, budget_steps: int) -> list[dict[str, Any]]:
         """PPO on the new task's layout within `budget_steps` more env steps; returns this call's iterations.

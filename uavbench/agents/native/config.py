@@ -22,9 +22,12 @@ class NativeConfig:
     controller: str = "cell"
     """"cell": pick the next occupied cell (grid observation, `CellScorer`); "move": the paper's
     four moves (paper observation, the paper's MLP)."""
-    width: int = 64
+    width: int = 32
     """Width of the `CellScorer`'s layers."""
-    max_candidates: int = 32
+    attention: bool = False
+    """One transformer-encoder layer over the candidates before scoring (tried: 2.5 x slower per
+    step, no better at 2 M steps on paper-v0; off by default)."""
+    max_candidates: int = 16
     """Cells the cell picker scores per decision: those of largest max-AoI (`CellController`)."""
     hidden: tuple[int, ...] = (512, 512)
     """Hidden layers of the paper's MLP (`MovePolicy`, Table I: two of 512 tanh units)."""
