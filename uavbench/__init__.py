@@ -5,10 +5,14 @@
     >>> task = uavbench.make_task("uavbench/paper-v0", split="test", index=0)
 """
 
-from .core import BatchedSim, SystemParams
-from .envs import AoIEnv, AoIParallelEnv, AoIVectorEnv, env, parallel_env, raw_env
-from .envs.registration import register_gym_ids
-from .tasks import Task, list_tasks, make_task, task_spec
+from .numerics import pin_float_kernels
+
+pin_float_kernels()  # before anything imports torch: see uavbench/numerics.py
+
+from .core import BatchedSim, SystemParams  # noqa: E402
+from .envs import AoIEnv, AoIParallelEnv, AoIVectorEnv, env, parallel_env, raw_env  # noqa: E402
+from .envs.registration import register_gym_ids  # noqa: E402
+from .tasks import Task, list_tasks, make_task, task_spec  # noqa: E402
 
 __version__ = "0.1.0"
 

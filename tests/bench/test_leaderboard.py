@@ -218,3 +218,22 @@ def test_render_command_writes_gif_and_png(tmp_path, capsys):
         assert im.n_frames >= 3
     assert png.read_bytes()[:8] == PNG_MAGIC
     assert "J = " in capsys.readouterr().out
+
+
+def test_a_training_note_marks_the_agent_and_is_explained_under_the_table(tmp_path):
+    note = "imitation start: DAgger on the greedy rule, then PPO"
+    records = [dict(record("imitator", "uavbench/paper-v0", k, 0, 7000.0 + k), training_note=note) for k in range(2)]
+    records += [record("random", "uavbench/paper-v0", k, 0, 16000.0) for k in range(2)]
+    render_leaderboard(records, tmp_path, plots=False, html=False)
+    md = (tmp_path / "paper" / "LEADERBOARD.md").read_text()
+    assert [r[1] for r in table_rows(md)] == ["imitator †", "random"]
+    assert f"- † imitator: {note}" in md
+
+
+def test_the_harness_records_the_agents_training_note(tmp_path):
+    from uavbench.bench.protocol import run_protocol
+
+    records = run_protocol(["cellpick", "random"], ["uavbench/paper-v0"], tier="smoke",
+                           store=tmp_path / "r.sqlite", progress=False)
+    notes = {r.agent: r.training_note for r in records}
+    assert notes["cellpick"].startswith("imitation start") and notes["random"] == ""

@@ -57,7 +57,7 @@ table.lb th[aria-sort="descending"]::after { content: " \\25BC"; font-size: 0.7e
 table.lb tr.submission td { background: #fff6e5; }
 table.lb tr:nth-child(even):not(.submission) td { background: #fafbfc; }
 .badge { display: inline-block; font-size: 0.72rem; padding: 0 0.35rem; border-radius: 0.6rem; margin-left: 0.3rem; }
-.badge.sub { background: #ffd9a0; } .badge.priv { background: #dde7ff; }
+.badge.sub { background: #ffd9a0; } .badge.priv { background: #dde7ff; } .badge.note { background: #e4f5d9; }
 .ci { color: #666; font-size: 0.78rem; }
 ul.meta { font-size: 0.8rem; color: #444; } code, pre { font-size: 0.8rem; }
 pre.cmd { background: #f6f8fa; padding: 0.6rem; overflow-x: auto; }
@@ -177,6 +177,8 @@ def _cells(rank: int, row: "AgentRow", best: str | None) -> list[tuple[str, str,
     agent = _e(row.agent)
     if row.submission:
         agent += ' <span class="badge sub">submission</span>'
+    if row.training_note:
+        agent += f' <span class="badge note" title="{_e(row.training_note)}">{_e(row.training_note.split(":")[0])}</span>'
     prob = ("", "(best reference)") if row.label == best else _est_cell(row.prob_improvement, 2)
     cells = {
         "rank": (str(rank), str(rank)),

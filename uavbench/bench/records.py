@@ -18,6 +18,7 @@ import datetime as _dt
 import hashlib
 import json
 import math
+import os
 import platform
 import subprocess
 from dataclasses import dataclass, field
@@ -226,6 +227,11 @@ def package_versions() -> dict[str, str]:
         v = _version(dist)
         if v is not None:
             out[dist] = v
+    from ..numerics import PINNED
+
+    kernels = ",".join(f"{k}={os.environ[k]}" for k in PINNED if os.environ.get(k))
+    if kernels:
+        out["float_kernels"] = kernels  # the pinned float kernels (uavbench/numerics.py)
     return out
 
 
