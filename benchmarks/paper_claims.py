@@ -25,7 +25,8 @@ import numpy as np
 from uavbench.bench.stats import poi_interval, stratified_bootstrap
 from uavbench.bench.store import Store
 
-LEARNED = ("mldrl", "tlppo", "tla2c", "tldqn", "tlppo-shared", "ppo", "a2c", "dqn", "ppo-shared")
+LEARNED = ("cellpick", "cellpick-rl", "ppo-mlp", "mldrl", "tlppo", "tla2c", "tldqn", "tlppo-shared", "ppo", "a2c",
+           "dqn", "ppo-shared")
 NON_LEARNING = ("tour", "greedy-max-aoi", "random")
 
 
@@ -43,16 +44,38 @@ def _fmt(iv, digits: int = 0) -> str:
     return f"{iv.value:,.{digits}f} [{iv.low:,.{digits}f}, {iv.high:,.{digits}f}]"
 
 
+def _difference(pairs) -> str:
+    """Mean over variants of (mean of a - mean of b), with a CI resampling the runs of each side per variant."""
+    rng = np.random.default_rng(0)
+    reps = np.zeros(2000)
+    point = np.mean([np.mean(a) - np.mean(b) for a, b in pairs])
+    for a, b in pairs:
+        a, b = np.asarray(a), np.asarray(b)
+        reps += (a[rng.integers(0, a.size, (2000, a.size))].mean(1)
+                 - b[rng.integers(0, b.size, (2000, b.size))].mean(1))
+    reps /= len(pairs)
+    low, high = np.percentile(reps, [2.5, 97.5])
+    return f"{point:+,.0f} [{low:+,.0f}, {high:+,.0f}]"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--store", default="runs/results.sqlite")
+    ap.add_argument("--store", default="runs/results.sqlite", help="a results store or a leaderboard folder "
+                                                                   "(e.g. leaderboards)")
     ap.add_argument("--family", default="paper")
     ap.add_argument("--tier", default="standard")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
-    store = Store(args.store)
-    records = [r for r in store.records(family=args.family, tier=args.tier)]
-    store.close()
+    if Path(args.store).is_dir():  # a leaderboard folder: its committed records
+        from uavbench.bench.leaderboard import load_records
+        from uavbench.bench.records import RunRecord
+
+        records = [RunRecord.from_dict(r) for r in load_records(args.store)
+                   if r.get("family") == args.family and r.get("tier") == args.tier]
+    else:
+        store = Store(args.store)
+        records = [r for r in store.records(family=args.family, tier=args.tier)]
+        store.close()
     metrics = {
         "J": lambda r: r.metrics.get("J"),
         "J0": lambda r: r.metrics.get("zero_shot_J"),
@@ -78,6 +101,21 @@ def main() -> None:
             groups = [strata[a][m][k] for k in keys if strata[a][m].get(k)]
             cells.append(_fmt(stratified_bootstrap(groups, "mean")) if groups else "-")
         lines.append(f"| {a} | {runs[a]} | " + " | ".join(cells) + " |")
+    lines += ["", "Each learned agent against the paper's greedy heuristic, paired by variant (P: probability that "
+              "a run of the agent has a lower J than a run of greedy-max-aoi on the same variant):", "",
+              "| agent | P(J lower than greedy's) | J - greedy's J |", "|---|---:|---:|"]
+    if "greedy-max-aoi" in agents:
+        for other in agents:
+            if other in NON_LEARNING:
+                continue
+            shared = [k for k in keys if strata[other]["J"].get(k) and strata["greedy-max-aoi"]["J"].get(k)]
+            if not shared:
+                continue
+            poi = poi_interval([[-v for v in strata[other]["J"][k]] for k in shared],
+                               [[-v for v in strata["greedy-max-aoi"]["J"][k]] for k in shared])
+            lines.append(f"| {other} | {poi.value:.2f} [{poi.low:.2f}, {poi.high:.2f}] | "
+                         + _difference([(strata[other]["J"][k], strata["greedy-max-aoi"]["J"][k]) for k in shared])
+                         + " |")
     lines += ["", "MLDRL against each learned agent, paired by variant (P: probability that a run of MLDRL has "
               "the lower J; differences: MLDRL minus the other, with CIs):", "",
               "| MLDRL vs | P(MLDRL's J lower) | gain difference | AUC difference | J difference |",
@@ -91,20 +129,8 @@ def main() -> None:
         # higher is better for the probability of improvement: negate J
         poi = poi_interval([[-v for v in strata["mldrl"]["J"][k]] for k in shared],
                            [[-v for v in strata[other]["J"][k]] for k in shared])
-        diffs = []
-        for m in ("gain", "auc", "J"):
-            pairs = [(strata["mldrl"][m][k], strata[other][m][k]) for k in shared]
-            # difference of the per-task means, resampling seeds within each task for both agents
-            rng = np.random.default_rng(0)
-            reps = np.zeros(2000)
-            point = np.mean([np.mean(a) - np.mean(b) for a, b in pairs])
-            for a, b in pairs:
-                a, b = np.asarray(a), np.asarray(b)
-                reps += (a[rng.integers(0, a.size, (2000, a.size))].mean(1)
-                         - b[rng.integers(0, b.size, (2000, b.size))].mean(1))
-            reps /= len(pairs)
-            low, high = np.percentile(reps, [2.5, 97.5])
-            diffs.append(f"{point:+,.0f} [{low:+,.0f}, {high:+,.0f}]")
+        diffs = [_difference([(strata["mldrl"][m][k], strata[other][m][k]) for k in shared])
+                 for m in ("gain", "auc", "J")]
         lines.append(f"| {other} | {poi.value:.2f} [{poi.low:.2f}, {poi.high:.2f}] | " + " | ".join(diffs) + " |")
     text = "\n".join(lines)
     print(text)

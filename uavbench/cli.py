@@ -160,10 +160,11 @@ def _run(args: argparse.Namespace) -> int:
         header = ["agent", "ok/runs", "J [95% CI]", "J IQM", "gap", "normalized [95% CI]", "0-shot J", "adapt AUC",
                   "P(impr.)"]
         seeds = len(args.seeds) if args.seeds else tier.seeds
+        notes = {r.agent: r.training_note for r in records if r.training_note}
         for group in dict.fromkeys(r.group for r in rows):
             table = []
             for r in (r for r in rows if r.group == group):
-                name = r.agent + (" *" if r.privileged else "")
+                name = r.agent + (" *" if r.privileged else "") + (" †" if r.agent in notes else "")
                 poi = "best" if r.agent_ref == r.best_reference else (_num_text(r.poi.value, 2) if r.poi else "-")
                 table.append([name, f"{r.ok}/{r.runs}", _ci_text(r.J), _num_text(r.J_iqm and r.J_iqm.value),
                               _num_text(r.gap and r.gap.value, 3), _ci_text(r.normalized, 3),
@@ -172,6 +173,8 @@ def _run(args: argparse.Namespace) -> int:
                          "normalized: 0 = random, 1 = the lower bound)", header, table, [])
         print("* privileged: knows the sensor map.  P(impr.): probability of a lower J than the best reference."
               f"  All CIs: {out / 'summary.json'}")
+        for agent, note in notes.items():
+            print(f"† {agent}: {note}")
         bad = [r for r in records if r.status != "ok"]
         for r in bad:
             print(f"{r.status}: {r.agent} {r.task_id} test[{r.index}] seed {r.seed}: {r.reason}")

@@ -466,3 +466,24 @@ def test_masked_policy_ignores_busy_slots():
     d1 = policy.get_distribution(flipped).distribution.logits
     ready = ~busy
     assert torch.allclose(d1[ready], policy.get_distribution(obs).distribution.logits[ready])
+
+
+def test_the_fleet_env_pays_every_uav_the_teams_aoi_drop():
+    """K = 2, one sensor next to the hangar: every epoch pays both slots the same reward, positive only at
+    the epoch the packet arrives; eq. 14 mode pays each UAV its own reward (busy: 0)."""
+    from uavbench.agents.sb3.fleet import FleetSB3VecEnv
+
+    params = SystemParams(area_side_m=150.0, horizon_s=60.0)
+    layout = np.array([[75.0, 25.0]])  # cell (1, 0), right of the hangar
+    env = FleetSB3VecEnv([layout], params, n_uavs=2, train_reward="aoi_drop")
+    env.reset()
+    paid = []
+    for actions in ([3, 0], [0, 0], [0, 0]):  # UAV 0 flies right (collects); UAV 1 up; then both up
+        _, rewards, _, _ = env.step(np.array(actions))
+        assert rewards[0] == rewards[1]
+        paid.append(float(rewards[0]))
+    assert sum(r > 0 for r in paid) == 1, paid  # the one reception (UAV 0's, 9 ms after UAV 1's move ended)
+    paper = FleetSB3VecEnv([layout], params, n_uavs=2, train_reward="paper")
+    paper.reset()
+    _, rewards, _, _ = paper.step(np.array([3, 0]))
+    assert rewards[0] == 0 and rewards[1] > 0  # only UAV 1's (empty) move has ended: its own eq. 14 reward

@@ -425,6 +425,21 @@ def _write_results(family_dir: Path, records: Sequence[Mapping[str, Any]]) -> li
     return written
 
 
+def newest_per_cell(records: Sequence[dict[str, Any]]) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """(kept, superseded): of several records of one cell (agent, task, index, seed, tier, protocol)
+    with different run ids, only the newest is kept; a changed agent's code gives a new run id
+    (its `agent_source`), so its new runs replace the old ones instead of being averaged with them."""
+    newest: dict[tuple, dict[str, Any]] = {}
+    for rec in records:
+        key = (rec.get("protocol"), rec.get("agent_ref"), rec.get("task_id"), rec.get("split"), rec.get("index"),
+               rec.get("seed"), rec.get("tier"))
+        best = newest.get(key)
+        if best is None or str(rec.get("created_at", "")) > str(best.get("created_at", "")):
+            newest[key] = rec
+    kept_ids = {id(r) for r in newest.values()}
+    return [r for r in records if id(r) in kept_ids], [r for r in records if id(r) not in kept_ids]
+
+
 def render_leaderboard(
     store_or_records: Any,
     out_dir: str | Path = "leaderboards",
@@ -450,6 +465,7 @@ def render_leaderboard(
                                                and Path(store_or_records).resolve() == out.resolve()):
         have = {r.get("run_id") for r in records}
         records += [r for r in load_records(out) if r.get("run_id") not in have]
+    records, _superseded = newest_per_cell(records)
     sub_dir = Path(submissions_dir) if submissions_dir is not None else out / SUBMISSIONS_DIR
     records += load_submission_records(sub_dir)  # tagged with their name: never merged with other runs
     boards = build_boards(records, seed=seed)
@@ -460,7 +476,7 @@ def render_leaderboard(
     for family, sections in boards.items():
         family_dir = out / _FILE_SAFE.sub("-", family)
         family_dir.mkdir(parents=True, exist_ok=True)
-        written += _write_results(family_dir, [r for b in sections for r in b.records])
+        written += _write_results(family_dir, [r for b in sections for r in b.records])  # drops superseded runs
         plot_files: dict[str, list[str]] = {}
         if plots:
             from .plots import plot_board

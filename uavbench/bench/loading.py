@@ -44,8 +44,9 @@ class AgentFactory:
     """"registered", "file", "module" or "entry_point"."""
     factory: Callable[..., Agent]
     source: str
-    """What pins the code beyond the uavbench version: "sha256:<file>" of a file or module, or the
-    distribution and version of an entry point; "" for a registered name."""
+    """What pins the code beyond the uavbench version: "sha256:<file>" of a file or module, the
+    distribution and version of an entry point, or "code:<sha256>" of a registered agent's code
+    (`code_hash.registered_source`)."""
     load_ref: str
     """A reference that loads the same factory in another process (absolute path for files)."""
 
@@ -188,7 +189,10 @@ def load_agent(ref: str) -> AgentFactory:
     from ..agents import agent_spec, list_agents  # registers the references
 
     if ref in list_agents():
-        return AgentFactory(ref, "registered", agent_spec(ref).factory, "", ref)
+        from .code_hash import registered_source
+
+        factory = agent_spec(ref).factory
+        return AgentFactory(ref, "registered", factory, registered_source(factory), ref)
     points = _entry_points()
     for ep in points:
         if ep.name == ref:

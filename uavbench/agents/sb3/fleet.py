@@ -37,6 +37,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from ...core.params import SystemParams
 from ...envs.parallel import AoIParallelEnv
+from ..training_reward import TrainingReward, check_train_reward
 from .vec_env import LayoutPool
 
 __all__ = ["FleetSB3VecEnv", "DropReadyFlag", "ReadyMaskedPolicy", "with_ready_flag"]
@@ -107,13 +108,16 @@ class FleetSB3VecEnv(VecEnv):
       n_uavs: K.
       n_envs: copies (default `len(layouts)`).
 
-    Observations are the paper observation plus the ready flag (`with_ready_flag`); rewards
-    are each UAV's own (0 while busy). `decisions` counts env steps in the harness's sense
+    Observations are the paper observation plus the ready flag (`with_ready_flag`). Rewards:
+    with `train_reward="paper"` each UAV's own eq. 14 reward (0 while busy); with "aoi_drop" the
+    fleet's J-aligned AoI-drop reward of the epoch (`training_reward.py`), the same for every
+    UAV of the copy (a team reward: the packets of an epoch cannot be told apart by UAV, and
+    every UAV works for the one objective J). `decisions` counts env steps in the harness's sense
     (one per ready UAV per epoch); `max_decisions_per_step` is the most one `step` can add.
     """
 
     def __init__(self, layouts: Sequence[ArrayLike], params: SystemParams, *, n_uavs: int,
-                 n_envs: int | None = None) -> None:
+                 n_envs: int | None = None, train_reward: str = "paper") -> None:
         self.pool = LayoutPool(layouts)
         n = len(self.pool) if n_envs is None else int(n_envs)
         if n < 1:
@@ -136,6 +140,8 @@ class FleetSB3VecEnv(VecEnv):
         self._epochs = np.zeros(n, dtype=np.int64)
         self.decisions = 0
         self.max_decisions_per_step = n * k
+        self.train_reward = check_train_reward(train_reward)
+        self._shapers = [TrainingReward(self.train_reward, params, 1) for _ in range(n)]
 
     def _make(self, layout: NDArray[np.float64]) -> AoIParallelEnv:
         return AoIParallelEnv(sensor_positions=layout, params=self.params, n_uavs=self.n_uavs, trail_length=1)
@@ -149,6 +155,8 @@ class FleetSB3VecEnv(VecEnv):
             self._obs[c * k + j, -1] = 1.0 if ready else 0.0
 
     def reset(self) -> NDArray[np.float32]:
+        for shaper in self._shapers:
+            shaper.reset()
         for c, env in enumerate(self.envs):
             seed = self._seeds[c] if self._seeds[c] is not None else None
             observations, infos = env.reset(seed=seed)
@@ -173,8 +181,13 @@ class FleetSB3VecEnv(VecEnv):
             acts = {a: int(self._actions[c * k + j]) for j, a in enumerate(self.agents) if ready[j]}
             observations, rew, terms, _, step_infos = env.step(acts)
             self._epochs[c] += 1
-            for j, agent in enumerate(self.agents):
-                rewards[c * k + j] = rew[agent]
+            if self.train_reward == "paper":
+                for j, agent in enumerate(self.agents):
+                    rewards[c * k + j] = rew[agent]
+            else:  # the team's AoI drop of this epoch, for every UAV of the copy
+                shared = step_infos[self.agents[0]]
+                info = {key: np.array([shared[key]], dtype=np.float64) for key in ("avg_aoi", "max_aoi", "dt", "t")}
+                rewards[c * k:(c + 1) * k] = self._shapers[c](np.zeros(1), info, np.array([any(terms.values())]))[0]
             self._ret[c * k:(c + 1) * k] += rewards[c * k:(c + 1) * k]
             if any(terms.values()):
                 self._write(c, observations, step_infos)

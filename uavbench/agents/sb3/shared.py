@@ -45,10 +45,7 @@ class SharedPPOAgent(SB3Agent):
 
     def _make_env(self, layouts: Sequence[ArrayLike], params: SystemParams, n_uavs: int, n_envs: int,
                   train_reward: str = "paper"):
-        if train_reward != "paper":
-            raise ValueError(f"{self.name} trains on the env's per-UAV reward (train_reward='paper'); the "
-                             f"AoI-drop reward is implemented for single-UAV agents only, got {train_reward!r}")
-        return FleetSB3VecEnv(layouts, params, n_uavs=n_uavs, n_envs=n_envs)
+        return FleetSB3VecEnv(layouts, params, n_uavs=n_uavs, n_envs=n_envs, train_reward=train_reward)
 
     def _obs_shape_of(self, env: Any) -> tuple[int, ...]:
         return (int(env.observation_space.shape[0]) - 1,)  # without the ready flag

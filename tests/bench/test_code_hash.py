@@ -1,0 +1,38 @@
+"""Resume keys on the agent's code: docstring edits keep a registered agent's fingerprint, code edits change it;
+a leaderboard keeps only the newest record of a cell."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from uavbench.bench.code_hash import normalized_source, registered_source
+from uavbench.bench.leaderboard import newest_per_cell
+from uavbench.bench.loading import load_agent
+
+
+def test_docstrings_and_comments_do_not_count_code_does(tmp_path: Path):
+    a, b, c = tmp_path / "a.py", tmp_path / "b.py", tmp_path / "c.py"
+    a.write_text('"""Module doc."""\n\ndef f(x):\n    """Doc."""\n    return x + 1  # a comment\n')
+    b.write_text('"""Another doc."""\n\ndef f(x):\n    """Changed doc."""\n    # another comment\n    return x + 1\n')
+    c.write_text('"""Module doc."""\n\ndef f(x):\n    """Doc."""\n    return x + 2\n')
+    assert normalized_source(a) == normalized_source(b)
+    assert normalized_source(a) != normalized_source(c)
+
+
+def test_registered_agents_carry_a_code_fingerprint():
+    tour, cellpick = load_agent("tour"), load_agent("cellpick")
+    assert tour.source.startswith("code:") and cellpick.source.startswith("code:")
+    assert tour.source != cellpick.source  # the native package is part of cellpick's code, not the tour's
+    assert registered_source(cellpick.factory) == cellpick.source  # a function of the files: stable
+
+
+def _rec(run_id: str, created: str, seed: int = 0) -> dict:
+    return {"protocol": "p", "agent_ref": "cellpick", "task_id": "uavbench/paper-v0", "split": "test", "index": 0,
+            "seed": seed, "tier": "standard", "run_id": run_id, "created_at": created}
+
+
+def test_the_newest_record_of_a_cell_supersedes_the_others():
+    old, new, other = _rec("old", "2026-01-01T00:00:00"), _rec("new", "2026-06-01T00:00:00"), _rec("x", "2025", 1)
+    kept, superseded = newest_per_cell([old, other, new])
+    assert [r["run_id"] for r in kept] == ["x", "new"]
+    assert [r["run_id"] for r in superseded] == ["old"]
