@@ -115,9 +115,7 @@ def test_agents_validate_their_training_reward_and_act_mode():
         SB3Agent(algo="a2c", tier="smoke", overrides={"act_mode": "argmax"})
     with pytest.raises(ValueError, match="DQN acts greedily"):
         SB3Agent(algo="dqn", tier="smoke", overrides={"act_mode": "sample"})
-    with pytest.raises(ValueError, match="per-UAV reward"):
+    with pytest.raises(ValueError, match="train_reward must be one of"):
         from uavbench.agents.sb3 import SharedPPOAgent
-        from uavbench import make_task
 
-        agent = SharedPPOAgent(algo="ppo", transfer=False, tier="smoke", overrides={"train_reward": "aoi_drop"})
-        agent.adapt(make_task("uavbench/paper-v0", "test", 0), budget_steps=64, curve_points=0)
+        SharedPPOAgent(algo="ppo", transfer=False, tier="smoke", overrides={"train_reward": "dense"})

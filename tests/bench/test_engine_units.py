@@ -112,7 +112,7 @@ def test_score_auc_gap_and_normalized():
 # ------------------------------------------------------------------------------- load_agent
 def test_load_agent_registered_name():
     f = load_agent("random")
-    assert f.kind == "registered" and f.source == "" and f.name == "random" and f.privileged is False
+    assert f.kind == "registered" and f.source.startswith("code:") and f.name == "random" and f.privileged is False
     assert isinstance(f.make(seed=3, tier="smoke"), Agent)
 
 
