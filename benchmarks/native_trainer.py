@@ -7,7 +7,8 @@ End-to-end training (rollouts + updates), in env steps per second (one UAV decis
 on the pre-disaster layouts of the task's train tasks, `--threads` torch threads (2: the two cores
 the issue asks about). Rows:
   * native PPO, cell picker (the `cellpick` network: Deep-Sets pointer, 16 candidates, width 32),
-    64 copies per iteration, 4 epochs;
+    4 epochs, 64 copies per iteration and minibatches of 256 decisions (as the standard tier
+    trains, there with 32 copies), and 128 copies with minibatches of 1,024 (the paper tier's preset);
   * native PPO, the paper's MLP (2 x 512 tanh) over the paper observation, four masked moves,
     64 copies per iteration, 4 epochs;
   * SB3 PPO, the paper's MLP, on the project's batched SB3 VecEnv (the quick tier's PPO config).
@@ -29,7 +30,8 @@ from pathlib import Path
 import numpy as np
 
 
-def native_rate(kind: str, layouts, params, iterations: int, seed: int = 0) -> float:
+def native_rate(kind: str, layouts, params, iterations: int, seed: int = 0, n_envs: int = 64,
+                minibatch: int = 256) -> float:
     import torch
 
     from uavbench.agents.native.controllers import CELL_FEATURES, CellController, MoveController
@@ -41,8 +43,8 @@ def native_rate(kind: str, layouts, params, iterations: int, seed: int = 0) -> f
         net, make = CellScorer(len(CELL_FEATURES), 32), (lambda p, n: CellController(p, n, 16))
     else:
         net, make = MovePolicy(len(layouts[0]) + 2 * params.n_cells + 1), MoveController
-    trainer = NativeTrainer(net, make, params, PPOConfig(n_envs=64, ent_coef=0.0), seed=seed)
-    episode = params.max_decisions * 64
+    trainer = NativeTrainer(net, make, params, PPOConfig(n_envs=n_envs, minibatch=minibatch, ent_coef=0.0), seed=seed)
+    episode = params.max_decisions * n_envs
     trainer.train(layouts, episode)  # warm-up: compilation, allocator
     start = time.perf_counter()
     before = trainer.total_steps
@@ -88,7 +90,10 @@ def main() -> None:
 
     tasks = [make_task(args.task, "train", i) for i in range(16)]
     layouts, params = [t.before for t in tasks], tasks[0].params
-    rows = {"native PPO, cell picker (cellpick network)": lambda: native_rate("cell", layouts, params, args.iterations),
+    rows = {"native PPO, cell picker, 64 copies, minibatch 256": lambda: native_rate("cell", layouts, params,
+                                                                                    args.iterations),
+            "native PPO, cell picker, 128 copies, minibatch 1024": lambda: native_rate(
+                "cell", layouts, params, max(1, args.iterations - 1), n_envs=128, minibatch=1024),
             "native PPO, the paper's MLP (4 masked moves)": lambda: native_rate("move", layouts, params,
                                                                               max(1, args.iterations // 3)),
             "SB3 PPO, the paper's MLP (batched SB3 VecEnv)": lambda: sb3_rate(layouts, params, args.sb3_steps)}

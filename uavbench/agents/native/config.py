@@ -101,7 +101,7 @@ class NativeConfig:
             "smoke": dict(n_envs=2, imitation_fraction=0.5, adapt_n_envs=1),
             "quick": dict(n_envs=8, imitation_fraction=0.6, adapt_n_envs=2),
             "standard": dict(n_envs=32, imitation_fraction=0.3, adapt_n_envs=8),
-            "paper": dict(n_envs=64, imitation_fraction=0.02, adapt_n_envs=32),
+            "paper": dict(n_envs=128, minibatch=1024, imitation_fraction=0.02, adapt_n_envs=32),
         }
         if tier is None:
             return config
