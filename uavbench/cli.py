@@ -486,16 +486,21 @@ def add_render_command(subparsers: Any) -> None:
                                           "when ffmpeg is installed) and a PNG of the whole trajectory.")
     p.add_argument("agent", metavar="AGENT", help="a registered name, path/file.py:Class, package.module:Class or "
                                                   "an entry point")
-    p.add_argument("--task", required=True, metavar="ID", help="task id, e.g. uavbench/paper-v0")
-    p.add_argument("--split", choices=("train", "test"), default="test", help="which split (default: test)")
-    p.add_argument("--index", type=int, default=0, help="index within the split (default: 0)")
-    p.add_argument("--phase", choices=("before", "after"), default="after", help="layout (default: after the disaster)")
+    _add_layout_arguments(p, task_help="task id, e.g. uavbench/paper-v0", task_required=True)
     p.add_argument("--seed", type=int, default=0, help="seed of the agent's randomness (default: 0)")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
     p.add_argument("--fps", type=int, default=10, help="frames per second of the animation (default: 10)")
     p.add_argument("--max-frames", type=int, default=100, help="at most this many frames (default: 100)")
     p.add_argument("--no-mp4", action="store_true", help="no MP4 even if ffmpeg is installed")
     p.set_defaults(handler=_render)
+
+
+def _add_layout_arguments(p: Any, *, task_help: str, task_required: bool) -> None:
+    """--task, --split, --index, --phase: which layout of which task an episode runs on."""
+    p.add_argument("--task", required=task_required, default=None, metavar="ID", help=task_help)
+    p.add_argument("--split", choices=("train", "test"), default="test", help="which split (default: test)")
+    p.add_argument("--index", type=int, default=0, help="index within the split (default: 0)")
+    p.add_argument("--phase", choices=("before", "after"), default="after", help="layout (default: after the disaster)")
 
 
 # uavbench evaluate -------------------------------------------------------------------------------
@@ -520,9 +525,10 @@ def _evaluate(args: argparse.Namespace) -> int:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
     res = evaluate(agent, task, args.split, args.index, episodes=args.episodes, seed=seed, phase=args.phase,
                    bound=False)
-    summary = {"checkpoint": str(args.checkpoint), "agent": meta.get("agent", type(agent).__name__), "task": task,
+    name = meta.get("agent") or getattr(agent, "name", "") or type(agent).__name__
+    summary = {"checkpoint": str(args.checkpoint), "agent": name, "task": task,
                "split": args.split, "index": args.index, "phase": args.phase, "episodes": args.episodes,
-               "seed": seed, **{name: res.mean(name) for name in ("J", "time_avg_aoi", "time_max_aoi")},
+               "seed": seed, **{metric: res.mean(metric) for metric in ("J", "time_avg_aoi", "time_max_aoi")},
                "J_per_episode": [float(x) for x in res.J]}
     if args.json:
         print(json.dumps(summary, indent=1))
@@ -540,10 +546,7 @@ def add_evaluate_command(subparsers: Any) -> None:
                     "metrics on one task. The seed defaults to the harness's evaluation seed of the checkpoint's "
                     "training seed, so a zero-shot record is reproduced.")
     p.add_argument("checkpoint", metavar="CHECKPOINT_DIR", type=Path, help="a checkpoint folder")
-    p.add_argument("--task", default=None, metavar="ID", help="task id (default: the one in provenance.json)")
-    p.add_argument("--split", choices=("train", "test"), default="test", help="which split (default: test)")
-    p.add_argument("--index", type=int, default=0, help="index within the split (default: 0)")
-    p.add_argument("--phase", choices=("before", "after"), default="after", help="layout (default: after the disaster)")
+    _add_layout_arguments(p, task_help="task id (default: the one in provenance.json)", task_required=False)
     p.add_argument("--episodes", type=int, default=8, help="evaluation episodes (default: 8)")
     p.add_argument("--seed", type=int, default=None, help="seed of the agent's randomness (default: the harness's)")
     p.add_argument("--json", action="store_true", help="print JSON (key \"J\": the mean J)")
