@@ -17,8 +17,6 @@ draws every CSV with the greedy heuristic and the tour on the same test tasks as
 
 from __future__ import annotations
 
-import os
-
 from _common import emit_table  # noqa: F401  # sets the single-thread env first
 
 import argparse

@@ -176,7 +176,7 @@ def test_training_is_deterministic_under_a_seed():
         runs.append((trainer.history, [p.detach().clone() for p in trainer.net.parameters()]))
     (h1, w1), (h2, w2) = runs
     assert [h["mean_J"] for h in h1] == [h["mean_J"] for h in h2]
-    assert all(torch.equal(a, b) for a, b in zip(w1, w2))
+    assert all(torch.equal(a, b) for a, b in zip(w1, w2, strict=True))
 
 
 def test_training_never_exceeds_its_budget_under_the_harness_meter():

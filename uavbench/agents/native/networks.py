@@ -27,7 +27,7 @@ def masked_logits(logits: Tensor, valid: Tensor) -> Tensor:
 
 def _mlp(sizes: list[int], act: type[nn.Module], out_gain: float) -> nn.Sequential:
     layers: list[nn.Module] = []
-    for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:])):
+    for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
         lin = nn.Linear(a, b)
         last = i == len(sizes) - 2
         nn.init.orthogonal_(lin.weight, gain=out_gain if last else 2**0.5)
