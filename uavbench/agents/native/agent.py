@@ -14,7 +14,8 @@ the layouts they are handed (the harness meters every simulator step); single-UA
 from __future__ import annotations
 
 import os
-from typing import Any, Callable, Sequence
+from contextlib import contextmanager
+from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
 import torch
@@ -127,19 +128,16 @@ class NativeAgent(Agent):
         teacher = make_teacher(self.config.teacher)
         return NativeTrainer(self.net, self._make_controller, params, ppo, seed=seed, teacher=teacher)
 
-    def _threads(self):
-        agent = self
-
-        class _Threads:
-            def __enter__(self):
-                self.before = torch.get_num_threads()
-                if agent.config.threads:
-                    torch.set_num_threads(int(agent.config.threads))
-
-            def __exit__(self, *exc):
-                torch.set_num_threads(self.before)
-
-        return _Threads()
+    @contextmanager
+    def _threads(self) -> Iterator[None]:
+        """torch's thread count set to `config.threads` for the block (when set), then restored."""
+        before = torch.get_num_threads()
+        if self.config.threads:
+            torch.set_num_threads(int(self.config.threads))
+        try:
+            yield
+        finally:
+            torch.set_num_threads(before)
 
     # ------------------------------------------------------------------ Agent interface
     def pretrain(self, train_tasks: Sequence[Any], env_factory: Callable[..., Any] | int | None = None,
