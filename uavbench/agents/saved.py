@@ -7,7 +7,6 @@ none of them, or a damaged checkpoint, is a `CheckpointError` saying so.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -54,8 +53,4 @@ def load_saved_agent(folder: str | Path, **changes: Any) -> Agent:
         return MLDRLAgent.load(folder)
     from .sb3.agent import SB3Agent
 
-    try:
-        json.loads((Path(folder) / "agent.json").read_text())
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise _error(f"{Path(folder) / 'agent.json'} is corrupted: not valid JSON ({exc})") from None
-    return SB3Agent.from_checkpoint(folder)
+    return SB3Agent.from_checkpoint(folder)  # its loader refuses a damaged agent.json with a CheckpointError

@@ -12,7 +12,6 @@ bootstrapped by the value function in GAE).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -30,7 +29,7 @@ __all__ = ["Rollout", "collect", "max_episode_steps", "gae"]
 
 def max_episode_steps(params) -> int:
     """Upper bound on the decisions of one episode: every move lasts at least phi + l/v."""
-    return int(math.ceil(params.horizon_s / params.move_time_s - 1e-9)) + 1
+    return params.max_decisions
 
 
 @dataclass

@@ -22,7 +22,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...core.params import SystemParams
-from .._grid import ACTION_DOWN, ACTION_LEFT, ACTION_RIGHT, ACTION_UP, step_toward
+from ...core.grid import neighbour_table
+from .._grid import step_toward
 
 __all__ = ["Controller", "MoveController", "CellController", "CELL_FEATURES", "cell_features"]
 
@@ -62,11 +63,13 @@ class MoveController:
     n_choices = 4
 
     def __init__(self, params: SystemParams, n_envs: int) -> None:
-        self.c = params.cells_per_side
         self.n_cells = params.n_cells
         self.n_envs = n_envs
         self.cell = np.zeros(n_envs, dtype=np.int64)
         self.choice = np.zeros(n_envs, dtype=np.int64)
+        inside = neighbour_table(params)[: params.n_cells] < params.n_cells      # (J, 4)
+        inside[~inside.any(axis=1)] = True  # a 1 x 1 grid: no move stays, none is masked
+        self._inside = inside
 
     def start(self, obs: NDArray[np.float32]) -> None:
         self.observe(obs)
@@ -82,17 +85,8 @@ class MoveController:
         return np.ones(self.n_envs, dtype=bool)
 
     def valid_moves(self, cells: NDArray[np.int64]) -> NDArray[np.bool_]:
-        """(n, 4) the moves that stay in the area from each cell."""
-        c = self.c
-        col, row = cells % c, cells // c
-        valid = np.empty((len(cells), 4), dtype=bool)
-        valid[:, ACTION_UP] = row < c - 1
-        valid[:, ACTION_DOWN] = row > 0
-        valid[:, ACTION_LEFT] = col > 0
-        valid[:, ACTION_RIGHT] = col < c - 1
-        if c == 1:
-            valid[:] = True
-        return valid
+        """(n, 4) the moves that stay in the area from each cell (`core.grid.neighbour_table`)."""
+        return self._inside[cells]
 
     def inputs(self, obs: NDArray[np.float32], rows: NDArray[np.int64]) -> dict[str, NDArray]:
         return {"obs": np.ascontiguousarray(obs[rows]), "valid": self.valid_moves(self.cell[rows])}
