@@ -1,18 +1,27 @@
-"""Learning curves of the native agents on a task family: J on held-out test tasks against env steps.
+"""Learning curves of the learned references on a task family: J on held-out test tasks against env steps.
 
     PYTHONPATH=. python benchmarks/learning_curves.py --agent cellpick [--task uavbench/paper-v0]
-        [--steps 10000000] [--every 250000] [--seed 0] [--threads 1]
-        [--csv leaderboards/paper/curves/cellpick.csv]
+        [--tier standard] [--steps 10000000] [--every 250000] [--seed 0] [--threads 1]
+        [--csv leaderboards/paper/curves/cellpick.csv] [--state leaderboards/paper/curves/state/cellpick.pkl]
+    PYTHONPATH=. python benchmarks/learning_curves.py --agent mldrl --tier paper --steps 20000000 \\
+        --state leaderboards/paper/curves/state/mldrl.pkl
     PYTHONPATH=. python benchmarks/learning_curves.py --plot leaderboards/paper/curves/*.csv \\
         --png leaderboards/paper/learning_curves.png
 
-Pre-trains the agent as `pretrain` does (its standard-tier preset: copies per iteration; for
-`cellpick` the standard tier's imitation steps first) but on a budget of `--steps`, and every
-`--every` env steps evaluates the current
-policy, without adaptation, on the post-disaster layouts of test tasks 0-4 (one episode each,
-the agent's own act mode): the zero-shot J a reader would get from a checkpoint of that budget.
-Rows are appended to the CSV as they come, so a run that is stopped keeps its points. The plot
-draws every CSV with the greedy heuristic and the tour on the same test tasks as lines.
+Pre-trains the agent as `pretrain` does (the `--tier` preset: copies per iteration, MLDRL's I and
+W; for `cellpick` the standard tier's imitation steps first) but on a budget of `--steps`, and every
+`--every` env steps evaluates the current policy, without adaptation, on the post-disaster layouts
+of test tasks 0-4 (one episode each, the agent's own act mode): the zero-shot J a reader would get
+from a checkpoint of that budget. Native agents and MLDRL continue their training across
+`pretrain` calls; MLDRL is called one whole meta-iteration at a time (2 I W episodes), so that no
+iteration is cut short by the points.
+
+Rows are appended to the CSV as they come, so a run that is stopped keeps its points. With
+`--state`, the whole training state (network, optimiser, random generators, step count) is
+pickled after every point, and a later run with the same `--state` continues from the last point
+exactly as if it had never stopped (checked: same weights), so a curve of many CPU-hours can be
+computed over several sittings or machines. The state file is a pickle: load only files you made.
+The plot draws every CSV with the greedy heuristic and the tour on the same test tasks as lines.
 """
 
 from __future__ import annotations
@@ -21,6 +30,8 @@ from _common import emit_table  # noqa: F401  # sets the single-thread env first
 
 import argparse
 import csv
+import os
+import pickle
 import time
 from pathlib import Path
 
@@ -40,6 +51,29 @@ def _evaluate(agent, tests) -> float:
                           for t in tests]))
 
 
+def _iteration_budget(agent, params) -> int | None:
+    """Env steps of one whole training iteration where a chunk must not cut one short (MLDRL), else None."""
+    cfg = agent.config
+    if hasattr(cfg, "I") and hasattr(cfg, "W"):
+        return 2 * cfg.I * cfg.W * params.max_decisions
+    return None
+
+
+def _train_j(history: list[dict], start: int) -> str:
+    """Mean J of the training episodes of the last (up to 4) iterations since `start`."""
+    values = [h.get("mean_J", h.get("pre_J")) for h in history[start:]]
+    values = [float(v) for v in values if v is not None and np.isfinite(v)]
+    return f"{np.mean(values[-4:]):.2f}" if values else ""
+
+
+def _save_state(path: Path, state: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with tmp.open("wb") as fh:
+        pickle.dump(state, fh, protocol=pickle.HIGHEST_PROTOCOL)
+    os.replace(tmp, path)  # a run killed while writing keeps the previous state
+
+
 def train_curve(args: argparse.Namespace) -> None:
     import torch
 
@@ -50,7 +84,18 @@ def train_curve(args: argparse.Namespace) -> None:
     spec = task_spec(args.task)
     tasks = [make_task(args.task, "train", i) for i in range(spec.train_seeds.count)]
     tests = _test_layouts(args.task, args.test_tasks)
-    agent = make_agent(args.agent, tier="standard", seed=args.seed)
+    state = None
+    if args.state is not None and args.state.exists():
+        with args.state.open("rb") as fh:
+            state = pickle.load(fh)
+        if (state["agent_name"], state["task"], state["seed"], state["tier"]) != (args.agent, args.task, args.seed,
+                                                                              args.tier):
+            raise SystemExit(f"{args.state} holds the curve of {state['agent_name']} on {state['task']} (seed "
+                             f"{state['seed']}, tier {state['tier']}), not this one: pass another --state")
+        agent, wall_before = state["agent"], state["wall_s"]
+        print(f"resuming {args.agent} from {agent_steps(agent):,} env steps ({args.state})", flush=True)
+    else:
+        agent, wall_before = make_agent(args.agent, tier=args.tier, seed=args.seed), 0.0
     args.csv.parent.mkdir(parents=True, exist_ok=True)
     fresh = not args.csv.exists()
     with args.csv.open("a", newline="") as fh:
@@ -58,30 +103,51 @@ def train_curve(args: argparse.Namespace) -> None:
         if fresh:
             writer.writerow(["agent", "task", "seed", "env_steps", "test_J", "train_J", "wall_s"])
         start = time.perf_counter()
-        train_j: list[float] = []
 
-        def on_iteration(log):
-            train_j.append(log["mean_J"])
+        def wall() -> float:
+            return wall_before + time.perf_counter() - start
 
-        def point() -> None:
+        def point(history_start: int) -> None:
             j = _evaluate(agent, tests)
-            writer.writerow([args.agent, args.task, args.seed, agent.total_steps, f"{j:.2f}",
-                             f"{np.mean(train_j[-4:]):.2f}" if train_j else "", f"{time.perf_counter() - start:.1f}"])
+            steps = agent_steps(agent)
+            writer.writerow([args.agent, args.task, args.seed, steps, f"{j:.2f}",
+                             _train_j(agent.history, history_start), f"{wall():.1f}"])
             fh.flush()
-            print(f"{args.agent} {agent.total_steps:,} steps: test J {j:,.0f} ({time.perf_counter() - start:,.0f} s)",
-                  flush=True)
+            print(f"{args.agent} {steps:,} steps: test J {j:,.0f} ({wall():,.0f} s)", flush=True)
+            if args.state is not None:
+                _save_state(args.state, {"agent_name": args.agent, "task": args.task, "seed": args.seed,
+                                         "tier": args.tier, "agent": agent, "wall_s": wall(),
+                                         "imitated": True})
 
-        if agent.config.teacher is not None and args.imitation_steps > 0:
+        teacher = getattr(agent.config, "teacher", None)
+        if state is None and teacher is not None and args.imitation_steps > 0:
             agent.config = agent.config.replace(imitation_fraction=1.0)
-            agent.pretrain(tasks, None, args.imitation_steps, on_iteration=on_iteration)
-            point()
-        agent.config = agent.config.replace(imitation_fraction=0.0)  # the rest is PPO
-        while agent.total_steps < args.steps:
-            before = agent.total_steps
-            agent.pretrain(tasks, None, min(args.every, args.steps - before), on_iteration=on_iteration)
-            if agent.total_steps == before:  # less than one iteration of episodes left
+            agent.pretrain(tasks, None, args.imitation_steps)
+            point(0)
+        if teacher is not None:
+            agent.config = agent.config.replace(imitation_fraction=0.0)  # the rest is PPO
+        chunk = _iteration_budget(agent, tasks[0].params)
+        while agent_steps(agent) < args.steps:
+            before, history_start = agent_steps(agent), len(agent.history)
+            target = min(before + args.every, args.steps)
+            if chunk is None:
+                agent.pretrain(tasks, None, target - before)
+            else:  # whole iterations only, as many as reach the next point
+                while agent_steps(agent) + chunk <= args.steps:
+                    agent.pretrain(tasks, None, chunk)
+                    if agent_steps(agent) >= target:
+                        break
+            if agent_steps(agent) == before:  # less than one iteration left
                 break
-            point()
+            point(history_start)
+
+
+def agent_steps(agent) -> int:
+    """Env steps the agent has pre-trained on so far (native agents count them; MLDRL's trainer does)."""
+    if hasattr(agent, "total_steps"):
+        return int(agent.total_steps)
+    trainer = getattr(agent, "trainer", None)
+    return int(trainer.total_steps) if trainer is not None else 0
 
 
 def plot(args: argparse.Namespace) -> None:
@@ -123,8 +189,13 @@ def plot(args: argparse.Namespace) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--agent", default="cellpick", help="a native agent: cellpick, cellpick-rl or ppo-mlp")
+    parser.add_argument("--agent", default="cellpick",
+                        help="a learned reference whose training continues across pretrain calls: cellpick, "
+                             "cellpick-rl, ppo-mlp or mldrl")
     parser.add_argument("--task", default="uavbench/paper-v0")
+    parser.add_argument("--tier", default="standard",
+                        help="the budget tier whose preset configures the agent (copies per iteration; MLDRL's "
+                             "I and W)")
     parser.add_argument("--steps", type=int, default=10_000_000, help="pre-training env steps in all")
     parser.add_argument("--every", type=int, default=250_000, help="env steps between evaluations")
     parser.add_argument("--imitation-steps", type=int, default=90_000,
@@ -134,6 +205,8 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--test-tasks", type=int, default=5)
     parser.add_argument("--csv", type=Path, default=None, help="append the points here")
+    parser.add_argument("--state", type=Path, default=None,
+                        help="pickle the training state here after every point, and resume from it if it exists")
     parser.add_argument("--plot", nargs="+", default=None, help="draw these CSVs instead of training")
     parser.add_argument("--png", type=Path, default=Path("leaderboards/paper/learning_curves.png"))
     args = parser.parse_args()

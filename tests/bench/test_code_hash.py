@@ -36,3 +36,19 @@ def test_the_newest_record_of_a_cell_supersedes_the_others():
     kept, superseded = newest_per_cell([old, other, new])
     assert [r["run_id"] for r in kept] == ["x", "new"]
     assert [r["run_id"] for r in superseded] == ["old"]
+
+
+def test_an_agent_package_that_imports_another_hashes_it_too(tmp_path: Path, monkeypatch):
+    from uavbench.bench import code_hash
+
+    agents = tmp_path / "uavbench" / "agents"
+    for name, body in {"alpha/__init__.py": "from ..beta.core import g\n", "beta/__init__.py": "",
+                       "beta/core.py": "def g():\n    return 1\n", "gamma/__init__.py": "x = 1\n"}.items():
+        path = agents / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(body)
+    monkeypatch.setattr(code_hash, "_AGENTS", agents)
+    owned = {p.relative_to(agents).as_posix() for p in code_hash._own_files(agents / "alpha" / "__init__.py")}
+    assert owned == {"alpha/__init__.py", "beta/__init__.py", "beta/core.py"}  # beta followed, gamma not
+    assert {p.relative_to(agents).as_posix() for p in code_hash._own_files(agents / "gamma" / "__init__.py")} \
+        == {"gamma/__init__.py"}

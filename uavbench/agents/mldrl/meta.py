@@ -22,6 +22,11 @@ backward through the KL. Then a backtracking line search that enforces KL <= max
 
 Data of a phase is a dict of tensors with a leading task axis (I, n, ...); padded entries have
 weight 0. Tasks are vmapped, in chunks of `task_chunk` tasks to bound memory.
+
+The policy (`model`) is either the codec tensors of the paper's MLP or the CNN (`nets.forward`
+over the codes `data["obs"]`), or any function `(theta, data) -> logits` that torch.func can
+transform (e.g. `torch.func.functional_call` of a module over its own input keys): the same
+algorithm then meta-trains other networks (`cell.py`, MLDRL over the cell picker).
 """
 
 from __future__ import annotations
@@ -38,10 +43,19 @@ from .nets import forward
 from .network import Params, categorical_kl, log_probs
 from .timing import clock
 
-__all__ = ["inner_loss", "adapt_one", "adapt_tasks", "inner_path", "surrogate_one", "kl_one", "MetaProblem",
+__all__ = ["Model", "policy_logits", "inner_loss", "adapt_one", "adapt_tasks", "inner_path", "surrogate_one", "kl_one", "MetaProblem",
            "conjugate_gradient", "flatten", "unflatten", "MetaStepInfo", "trpo_meta_step"]
 
 Batch = dict[str, Tensor]
+#: The policy: codec tensors of the MLP/CNN (see `nets.forward`), or a function (theta, data) -> logits.
+Model = dict[str, Tensor] | Callable[[Params, Batch], Tensor]
+
+
+def policy_logits(theta: Params, model: Model, data: Batch) -> Tensor:
+    """Logits of the policy `model` with parameters `theta` on the states of `data`."""
+    if callable(model):
+        return model(theta, data)
+    return forward(theta, model, data["obs"])
 
 
 # --------------------------------------------------------------------------- helpers
@@ -49,9 +63,9 @@ def _slice(batch: Batch, a: int, b: int) -> Batch:
     return {k: v[a:b] for k, v in batch.items()}
 
 
-def _hvp_one(theta_k: Params, codec_t: dict[str, Tensor], tr: Batch, v: Params) -> Params:
+def _hvp_one(theta_k: Params, model: Model, tr: Batch, v: Params) -> Params:
     """Hessian of one task's inner loss at theta_k times v (forward-over-reverse)."""
-    g_fn = lambda t: grad(inner_loss)(t, codec_t, tr)  # noqa: E731
+    g_fn = lambda t: grad(inner_loss)(t, model, tr)  # noqa: E731
     return jvp(g_fn, (theta_k,), (v,))[1]
 
 
@@ -64,13 +78,13 @@ def _add(a: Params, b: Params, scale: float = 1.0) -> Params:
 
 
 # --------------------------------------------------------------------------- inner level
-def inner_loss(theta: Params, codec_t: dict[str, Tensor], tr: Batch) -> Tensor:
+def inner_loss(theta: Params, model: Model, tr: Batch) -> Tensor:
     """L1 of one task (eq. 18, sign fixed): -sum log pi(a|s) * A_hat * weight, weight = mask / (W m_i)."""
-    logits = forward(theta, codec_t, tr["obs"])
+    logits = policy_logits(theta, model, tr)
     return -(log_probs(logits, tr["act"]) * tr["adv"] * tr["weight"]).sum()
 
 
-def adapt_one(theta: Params, codec_t: dict[str, Tensor], tr: Batch, lr: float, steps: int,
+def adapt_one(theta: Params, model: Model, tr: Batch, lr: float, steps: int,
               first_order: bool = False) -> Params:
     """theta_i: `steps` gradient steps of eq. 19 on one task's training data, differentiable in theta.
 
@@ -78,25 +92,25 @@ def adapt_one(theta: Params, codec_t: dict[str, Tensor], tr: Batch, lr: float, s
     """
     g_fn = grad(inner_loss)
     for _ in range(steps):
-        g = g_fn(theta, codec_t, tr)
+        g = g_fn(theta, model, tr)
         if first_order:
             g = {k: v.detach() for k, v in g.items()}
         theta = {k: theta[k] - lr * g[k] for k in theta}
     return theta
 
 
-def adapt_tasks(theta: Params, codec_t: dict[str, Tensor], tr: Batch, lr: float, steps: int,
+def adapt_tasks(theta: Params, model: Model, tr: Batch, lr: float, steps: int,
                 first_order: bool = False) -> Params:
     """Adapted parameters of every task in `tr` (leading task axis), stacked: {name: (I, ...)}."""
-    fn = lambda th, d: adapt_one(th, codec_t, d, lr, steps, first_order)  # noqa: E731
+    fn = lambda th, d: adapt_one(th, model, d, lr, steps, first_order)  # noqa: E731
     return vmap(fn, in_dims=(None, 0))(theta, tr)
 
 
-def inner_path(theta: Params, codec_t: dict[str, Tensor], tr: Batch, lr: float, steps: int) -> list[Params]:
+def inner_path(theta: Params, model: Model, tr: Batch, lr: float, steps: int) -> list[Params]:
     """The inner iterates [theta, theta^(1), ..., theta_i] of every task in `tr`, stacked, values only."""
     cur = _stack(theta, int(tr["act"].shape[0]))
     out = [cur]
-    step = vmap(lambda th, d: adapt_one(th, codec_t, d, lr, 1, True))
+    step = vmap(lambda th, d: adapt_one(th, model, d, lr, 1, True))
     with torch.no_grad():
         for _ in range(steps):
             cur = step(cur, tr)
@@ -105,16 +119,16 @@ def inner_path(theta: Params, codec_t: dict[str, Tensor], tr: Batch, lr: float, 
 
 
 # --------------------------------------------------------------------------- meta level
-def surrogate_one(theta_i: Params, codec_t: dict[str, Tensor], val: Batch) -> Tensor:
+def surrogate_one(theta_i: Params, model: Model, val: Batch) -> Tensor:
     """TRPO surrogate of one task (eq. 20, sign fixed): sum ratio * A_hat * weight."""
-    logits = forward(theta_i, codec_t, val["obs"])
+    logits = policy_logits(theta_i, model, val)
     ratio = torch.exp(log_probs(logits, val["act"]) - val["logp_old"])
     return (ratio * val["adv"] * val["weight"]).sum()
 
 
-def kl_one(theta_i: Params, codec_t: dict[str, Tensor], val: Batch) -> Tensor:
+def kl_one(theta_i: Params, model: Model, val: Batch) -> Tensor:
     """Mean over the task's valid validation states of KL(pi_old || pi_theta_i)."""
-    logits = forward(theta_i, codec_t, val["obs"])
+    logits = policy_logits(theta_i, model, val)
     return (categorical_kl(val["logits_old"], logits) * val["kl_weight"]).sum()
 
 
@@ -144,7 +158,7 @@ class MetaProblem:
     `first_order` replaces it by the identity.
     """
 
-    codec_t: dict[str, Tensor]
+    model: Model
     tr: Batch
     val: Batch
     tr_sub: Batch
@@ -172,7 +186,7 @@ class MetaProblem:
             self._cache = (theta, {})
         paths = self._cache[1]
         if (a, b) not in paths:
-            paths[(a, b)] = inner_path(theta, self.codec_t, _slice(self.tr, a, b), self.lr, self.steps)
+            paths[(a, b)] = inner_path(theta, self.model, _slice(self.tr, a, b), self.lr, self.steps)
         return paths[(a, b)]
 
     def seed_path(self, theta: Params, path: list[Params]) -> None:
@@ -183,7 +197,7 @@ class MetaProblem:
         """J v (or J^T v) for stacked per-task vectors v; identity when first_order."""
         if self.first_order:
             return v
-        hvp = vmap(lambda th, d, u: _hvp_one(th, self.codec_t, d, u))
+        hvp = vmap(lambda th, d, u: _hvp_one(th, self.model, d, u))
         order = range(self.steps - 1, -1, -1) if transpose else range(self.steps)
         for k in order:
             v = _add(v, hvp(path[k], tr, v), -self.lr)
@@ -197,8 +211,8 @@ class MetaProblem:
             for a, b in self.chunks():
                 adapted = self.path(theta, a, b)[-1]
                 val = _slice(self.val, a, b)
-                s_tot += float(vmap(lambda th, d: surrogate_one(th, self.codec_t, d))(adapted, val).sum())
-                kl_tot += float(vmap(lambda th, d: kl_one(th, self.codec_t, d))(adapted, val).sum())
+                s_tot += float(vmap(lambda th, d: surrogate_one(th, self.model, d))(adapted, val).sum())
+                kl_tot += float(vmap(lambda th, d: kl_one(th, self.model, d))(adapted, val).sum())
         return s_tot / self.n_tasks, kl_tot / self.n_tasks
 
     def meta_gradient(self, theta: Params) -> Params:
@@ -206,7 +220,7 @@ class MetaProblem:
         total = None
         for a, b in self.chunks():
             path = self.path(theta, a, b)
-            u = vmap(grad(lambda th, d: surrogate_one(th, self.codec_t, d)))(path[-1], _slice(self.val, a, b))
+            u = vmap(grad(lambda th, d: surrogate_one(th, self.model, d)))(path[-1], _slice(self.val, a, b))
             g = self._jac(path, _slice(self.tr, a, b), u, transpose=True)
             g = {k: v.sum(0) / self.n_tasks for k, v in g.items()}
             total = g if total is None else _add(total, g)
@@ -224,7 +238,7 @@ class MetaProblem:
             p = torch.softmax(sub["logits_old"], dim=-1)
             w = (sub["kl_weight"] / self.n_tasks).unsqueeze(-1)
             logits_fn = lambda th, sub=sub: vmap(  # noqa: E731
-                lambda t, d: forward(t, self.codec_t, d["obs"]))(th, sub)
+                lambda t, d: policy_logits(t, self.model, d))(th, sub)
             _, vjp_fn = vjp(logits_fn, path[-1])
             pieces.append((a, b, path, logits_fn, vjp_fn, p, w))
 

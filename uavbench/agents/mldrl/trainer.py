@@ -46,7 +46,7 @@ from .rollout import Rollout, collect, gae, max_episode_steps
 from .timing import clock
 from .value import ValueFunction
 
-__all__ = ["MLDRLTrainer", "AdaptSession", "IterationLog", "CurvePoint", "TIMER_KEYS"]
+__all__ = ["MLDRLTrainer", "AdaptSession", "IterationLog", "CurvePoint", "TIMER_KEYS", "subsample"]
 
 #: The parts of a meta-iteration whose time is reported.
 TIMER_KEYS = ("rollout_sim", "rollout_net", "value", "inner_step", "meta_gradient", "cg_fvp", "line_search")
@@ -103,6 +103,22 @@ def _params_of(tasks: Sequence[Any]):
         if t.params != params:
             raise ValueError("all tasks of one MLDRL run must share their SystemParams (one family variant)")
     return params
+
+
+def subsample(batch: dict[str, Tensor], keys: Sequence[str], fraction: float, gen: torch.Generator
+              ) -> dict[str, Tensor]:
+    """`keys` of a task batch (I, n, ...) at a random `fraction` of its n states (the Fisher-vector
+    products' subsample); "weight" is rescaled by n / k so that its sums stay unbiased."""
+    n = batch["act"].shape[1] if "act" in batch else next(iter(batch.values())).shape[1]
+    k = max(1, int(math.ceil(fraction * n)))
+    if k >= n:
+        return {key: batch[key] for key in keys}
+    device = next(iter(batch.values())).device
+    idx = torch.randperm(n, generator=gen)[:k].to(device)
+    out = {key: batch[key].index_select(1, idx) for key in keys}
+    if "weight" in out:
+        out["weight"] = out["weight"] * (n / k)
+    return out
 
 
 class MLDRLTrainer:
@@ -192,15 +208,7 @@ class MLDRLTrainer:
         }
 
     def _subsample(self, batch: dict[str, Tensor], keys: Sequence[str]) -> dict[str, Tensor]:
-        n = batch["act"].shape[1]
-        k = max(1, int(math.ceil(self.cfg.fvp_subsample * n)))
-        if k >= n:
-            return {key: batch[key] for key in keys}
-        idx = torch.randperm(n, generator=self.gen)[:k].to(self.device)
-        out = {key: batch[key].index_select(1, idx) for key in keys}
-        if "weight" in out:
-            out["weight"] = out["weight"] * (n / k)
-        return out
+        return subsample(batch, keys, self.cfg.fvp_subsample, self.gen)
 
     # ------------------------------------------------------------------ meta-training
     def meta_iteration(self, layouts: Sequence[NDArray[np.float64]], max_steps: int) -> IterationLog:

@@ -11,6 +11,8 @@ Registered names (`make_agent(name, tier=..., seed=...)`, single-UAV):
                   the observation), then PPO; fine-tuned by PPO on the test task
     cellpick-rl   the same network and controller trained by PPO alone (the control of the imitation start)
     ppo-mlp       the paper's MLP over the paper observation, four moves (out-of-area masked), native PPO
+    mldrl-cell    MLDRL (the paper's MAML-TRPO meta-learning) over the cell picker: greedy-imitation
+                  start, meta-iterations on the native rollouts, inner-rule adaptation (cell_meta.py)
 
 docs/native.md documents the trainer, the controllers, the networks and the measurements.
 """
@@ -21,11 +23,13 @@ from typing import Any
 
 from ..registry import list_agents, register_agent
 
-__all__ = ["NativeAgent", "CellPickRLAgent", "NativePPOAgent", "NativeConfig", "PPOConfig", "NativeTrainer", "AGENTS"]
+__all__ = ["NativeAgent", "CellPickRLAgent", "NativePPOAgent", "MLDRLCellAgent", "NativeConfig", "PPOConfig",
+           "NativeTrainer", "CellMetaConfig", "CellMetaTrainer", "AGENTS"]
 
 _LAZY = {
-    "NativeAgent": ".agent", "CellPickRLAgent": ".agent", "NativePPOAgent": ".agent",
+    "NativeAgent": ".agent", "CellPickRLAgent": ".agent", "NativePPOAgent": ".agent", "MLDRLCellAgent": ".meta_agent",
     "NativeConfig": ".config", "PPOConfig": ".ppo", "NativeTrainer": ".ppo",
+    "CellMetaConfig": ".cell_meta", "CellMetaTrainer": ".cell_meta",
 }
 
 #: name -> (class name, one-line description)
@@ -35,6 +39,8 @@ AGENTS: dict[str, tuple[str, str]] = {
     "cellpick-rl": ("CellPickRLAgent", "Cell picker trained by PPO alone (native trainer): the control of cellpick"),
     "ppo-mlp": ("NativePPOAgent", "The paper's MLP, four masked moves, PPO on the native trainer (pre-trained, "
                                   "fine-tuned)"),
+    "mldrl-cell": ("MLDRLCellAgent", "MLDRL (MAML-TRPO meta-learning) over the cell picker: greedy-imitation "
+                                     "start, meta-iterations, inner-rule adaptation; beyond the paper"),
 }
 
 
@@ -48,11 +54,13 @@ def __getattr__(name: str) -> Any:
 
 def _factory(class_name: str):
     def make(*, tier: str | None = None, seed: int = 0, config: dict | None = None, **changes: Any):
+        import importlib
+
         try:
-            from . import agent
+            module = importlib.import_module(_LAZY[class_name], __name__)
         except ImportError as exc:  # the optional "learn" extras are missing
             raise ImportError(f"the native agents need torch: pip install 'uavbench[learn]' ({exc})") from exc
-        return getattr(agent, class_name)(config, tier=tier, seed=seed, **changes)
+        return getattr(module, class_name)(config, tier=tier, seed=seed, **changes)
 
     make.__doc__ = AGENTS_DOC.get(class_name, "")
     make.training_note = TRAINING_NOTES.get(class_name, "")  # type: ignore[attr-defined]
@@ -64,7 +72,9 @@ AGENTS_DOC = {cls: desc for cls, desc in AGENTS.values()}
 #: class name -> the note the leaderboards show beside the agent (its `training_note`).
 IMITATION_NOTE = ("imitation start: DAgger on the paper's greedy max-AoI rule read from the observation "
                   "(a share of the pre-training budget, docs/native.md), then PPO")
-TRAINING_NOTES = {"NativeAgent": IMITATION_NOTE}
+META_NOTE = ("imitation start: DAgger on the paper's greedy max-AoI rule read from the observation "
+             "(a share of the pre-training budget, docs/native.md), then MLDRL meta-iterations")
+TRAINING_NOTES = {"NativeAgent": IMITATION_NOTE, "MLDRLCellAgent": META_NOTE}
 
 
 def _register() -> None:

@@ -259,6 +259,10 @@ class NativeAgent(Agent):
         """
         meta, tensors = load_checkpoint_dir(path, format=FORMAT, format_version=FORMAT_VERSION,
                                             kind_name="a native-agent checkpoint", meta_file=META_FILE)
+        if meta.get("agent") == "mldrl-cell":  # meta-parameters and a value network: its own loader
+            from .meta_agent import MLDRLCellAgent
+
+            return MLDRLCellAgent.load(path, **changes)
         try:
             config = NativeConfig.from_dict(meta["config"])
             params = SystemParams(**meta["system_params"])
