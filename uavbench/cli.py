@@ -553,11 +553,58 @@ def add_evaluate_command(subparsers: Any) -> None:
     p.set_defaults(handler=_evaluate)
 
 
+# uavbench recheck --------------------------------------------------------------------------------
+def _recheck(args: argparse.Namespace) -> int:
+    from .bench.recheck import recheck_records, select_records
+
+    if not 0 <= args.rtol < 1:
+        raise ValueError(f"--rtol must be in [0, 1), got {args.rtol}")
+    try:
+        records = select_records(args.paths, agents=args.agents, per_agent=args.per_agent, tier=args.tier)
+    except FileNotFoundError as exc:
+        raise ValueError(str(exc)) from None
+    if not records:
+        raise ValueError(f"no finished records to re-check under {', '.join(map(str, args.paths))}"
+                         + (f" for {', '.join(args.agents)}" if args.agents else ""))
+    print(f"re-running {len(records)} record(s) into a scratch store ...", file=sys.stderr)
+    results = recheck_records(records, rtol_learned=args.rtol, workers=args.workers, progress=not args.no_progress)
+    head = ["agent", "task", "seed", "tier", "J recorded", "J re-run", "|diff|", "tolerance", "verdict"]
+    rows = [r.row() for r in results]
+    print("| " + " | ".join(head) + " |\n|" + "---|" * len(head))
+    for row in rows:
+        print("| " + " | ".join(row) + " |")
+    for r in results:
+        for problem in r.problems:
+            note = " (its code or configuration changed since the record)" if not r.same_code else ""
+            print(f"- {problem}{note}")
+    failed = [r for r in results if not r.ok and r.same_code]
+    print(f"{len(results) - len(failed)} of {len(results)} reproduced (or changed code, said so)", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def add_recheck_command(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "recheck", help="re-run committed records (same agent, task, seed, tier) and compare their scores",
+        description="Re-compute records of a leaderboard through the harness, into a scratch store, and compare "
+                    "J and the AoI metrics: exactly for agents that do not learn, within --rtol for learned ones "
+                    "(docs/protocol.md, Reproducibility). Exit status 1 if a record whose agent code is unchanged "
+                    "does not reproduce.")
+    p.add_argument("paths", nargs="*", type=Path, default=[Path("leaderboards/paper")],
+                   help="record files or folders of them (default: leaderboards/paper)")
+    p.add_argument("--agents", nargs="+", default=None, metavar="NAME", help="only these agents")
+    p.add_argument("--tier", default=None, help="only records of this tier")
+    p.add_argument("--per-agent", type=int, default=1, help="records re-run per agent (default: 1)")
+    p.add_argument("--rtol", type=float, default=0.05, help="relative tolerance for learned agents (default: 0.05)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(handler=_recheck)
+
+
 #: Subcommand builders, in the order `uavbench --help` lists them.
 COMMANDS: list[Callable[[Any], None]] = [
     add_tasks_command, add_run_command, add_pretrain_command,
     add_submit_command, add_verify_command, add_leaderboard_command, add_plot_command, add_render_command,
-    add_evaluate_command,
+    add_evaluate_command, add_recheck_command,
 ]
 
 
