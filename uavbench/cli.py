@@ -429,7 +429,8 @@ def add_leaderboard_command(subparsers: Any) -> None:
 
 def _plot(args: argparse.Namespace) -> int:
     from .bench.leaderboard import build_boards, load_records, load_submission_records
-    from .bench.plots import plot_adaptation, plot_aoi_vs_n, plot_scores
+    from .bench.plots import plot_adaptation, plot_along_axis, plot_scores
+    from .tasks.axis import family_axis
 
     source = _default_source(args.store, Path("leaderboards"))
     records = load_records(source)
@@ -440,27 +441,31 @@ def _plot(args: argparse.Namespace) -> int:
         boards = {f: b for f, b in boards.items() if f in set(args.family)}
     if not boards:
         raise ValueError(f"no records to plot in {source}")
-    kinds = {"scores": plot_scores, "adaptation": plot_adaptation, "aoi-vs-n": plot_aoi_vs_n}
+    kinds = {"scores": plot_scores, "adaptation": plot_adaptation, "along": plot_along_axis}
+    wanted = ["along" if k == "aoi-vs-n" else k for k in args.kind]
     for family, sections in boards.items():
         for board in sections:
-            for kind in (args.kind if args.kind != ["all"] else list(kinds)):
-                if kind == "aoi-vs-n" and family != "density" and args.kind == ["all"]:
+            for kind in (wanted if wanted != ["all"] else list(kinds)):
+                if kind == "along" and family_axis(family) is None:
+                    if wanted != ["all"]:
+                        print(f"{family}: a single variant, no axis to plot along", file=sys.stderr)
                     continue
-                path = kinds[kind](board, args.out / family / f"{kind.replace('-', '_')}_{board.slug}.png")
+                path = kinds[kind](board, args.out / family / f"{kind}_{board.slug}.png")
                 print(path)
     return 0
 
 
 def add_plot_command(subparsers: Any) -> None:
     p = subparsers.add_parser("plot", help="draw the leaderboard's plots only",
-                              description="Draw the scores, adaptation-curve and AoI-vs-N plots of every family.")
+                              description="Draw the scores, adaptation-curve and along-the-axis plots of every family.")
     p.add_argument("--store", default=None, help="results store, JSON file or leaderboard folder (default: "
                                                  "runs/results.sqlite if it exists, else leaderboards/)")
     p.add_argument("--submissions", type=Path, default=None, help="also plot the submissions in this folder")
     p.add_argument("--out", type=Path, default=Path("plots"), help="output folder (default: plots)")
     p.add_argument("--family", nargs="+", default=None, help="only these families")
-    p.add_argument("--kind", nargs="+", choices=("all", "scores", "adaptation", "aoi-vs-n"), default=["all"],
-                   help="which plots (default: all; aoi-vs-n for the density family)")
+    p.add_argument("--kind", nargs="+", choices=("all", "scores", "adaptation", "along", "aoi-vs-n"),
+                   default=["all"], help="which plots (default: all; along: J and AoI against the family's axis, "
+                                         "for families of several variants; aoi-vs-n is its old name)")
     p.set_defaults(handler=_plot)
 
 

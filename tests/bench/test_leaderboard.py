@@ -140,8 +140,8 @@ def test_raw_records_plots_and_pages(board_dir):
     assert not list((out / "paper").glob("*.json"))[0].name.startswith("my-sub")  # submissions stay in their folder
     for name in ("scores_smoke.png", "adaptation_smoke.png"):
         assert (out / "paper" / name).read_bytes()[:8] == PNG_MAGIC
-    assert (out / "density" / "aoi_vs_n_smoke.png").read_bytes()[:8] == PNG_MAGIC
-    assert not (out / "paper" / "aoi_vs_n_smoke.png").exists()
+    assert (out / "density" / "along_smoke.png").read_bytes()[:8] == PNG_MAGIC
+    assert not (out / "paper" / "along_smoke.png").exists()  # one variant: no axis
     density = (out / "density" / "LEADERBOARD.md").read_text()
     assert "### Per variant" in density and "`uavbench/density-n40-v0`" in density
     page = (out / "paper" / "index.html").read_text()
@@ -202,8 +202,8 @@ def test_leaderboard_and_plot_commands(tmp_path, capsys):
     plots = tmp_path / "plots"
     assert main(["plot", "--store", str(src), "--out", str(plots), "--family", "density"]) == 0
     assert sorted(p.name for p in (plots / "density").iterdir()) == [
-        "adaptation_smoke.png", "aoi_vs_n_smoke.png", "scores_smoke.png"]
-    assert "aoi_vs_n_smoke.png" in capsys.readouterr().out
+        "adaptation_smoke.png", "along_smoke.png", "scores_smoke.png"]
+    assert "along_smoke.png" in capsys.readouterr().out
 
 
 def test_render_command_writes_gif_and_png(tmp_path, capsys):
@@ -237,3 +237,54 @@ def test_the_harness_records_the_agents_training_note(tmp_path):
                            store=tmp_path / "r.sqlite", progress=False)
     notes = {r.agent: r.training_note for r in records}
     assert notes["cellpick"].startswith("imitation start") and notes["random"] == ""
+
+
+TOY_FAMILY = """
+family = "toyaxis"
+version = 0
+description = "A family added by a test: two horizons."
+
+[defaults]
+n_sensors = 10
+cells_per_side = 4
+cell_side_m = 50.0
+n_uavs = 1
+placement = "uniform"
+stream = "toyaxis"
+disaster = { model = "landslide", fraction_moved = 0.3, displacement_m = 50.0 }
+train_seeds = { start = 0, count = 3 }
+test_seeds = { start = 100, count = 2 }
+
+[[variants]]
+name = "short"
+params = { horizon_s = 600.0 }
+
+[[variants]]
+name = "long"
+params = { horizon_s = 1200.0 }
+"""
+
+
+def test_a_family_added_later_gets_its_axis_plot_and_section(tmp_path):
+    """No code knows the toy family: its axis (the horizon), plot and leaderboard section come from its file."""
+    from uavbench.bench.plots import plot_along_axis
+    from uavbench.tasks import register_family_file
+    from uavbench.tasks.axis import family_axis
+
+    path = tmp_path / "toyaxis.toml"
+    path.write_text(TOY_FAMILY)
+    register_family_file(path)
+    axis = family_axis("toyaxis")
+    assert axis.field == "params.horizon_s" and not axis.ordinal
+    assert axis.values == {"uavbench/toyaxis-short-v0": 600.0, "uavbench/toyaxis-long-v0": 1200.0}
+    records = [record(agent, f"uavbench/toyaxis-{v}-v0", k, 0, j * (2 if v == "long" else 1), privileged=priv)
+               for v in ("short", "long") for agent, (priv, js) in AGENTS.items() for k, j in enumerate(js[:2])]
+    out = tmp_path / "lb"
+    render_leaderboard(records, out)
+    assert (out / "toyaxis" / "along_smoke.png").read_bytes()[:8] == PNG_MAGIC
+    md = (out / "toyaxis" / "LEADERBOARD.md").read_text()
+    assert "`uavbench/toyaxis-long-v0`" in md and "along_smoke.png" in md
+    board = build_boards(records)["toyaxis"][0]
+    with pytest.raises(ValueError, match="no axis"):
+        plot_along_axis(build_boards(paper_records())["paper"][0], tmp_path / "x.png")
+    assert plot_along_axis(board, tmp_path / "y.png").exists()

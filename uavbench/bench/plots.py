@@ -2,8 +2,8 @@
 
     plot_scores(board, path)        mean and IQM J with 95 % CIs, and the normalized score, per agent
     plot_adaptation(board, path)    J against adaptation steps: mean over runs and a +-1 s.d. band
-    plot_aoi_vs_n(board, path)      time-averaged and time-max AoI against N (density family)
-    plot_board(board, folder)       the three above (the last for the density family only)
+    plot_along_axis(board, path)    J and AoI against the family's axis (N, grid side, K, disaster severity)
+    plot_board(board, folder)       the three above (the last for families of several variants)
     render_episode(agent, task_id, out_dir, ...)   one episode: GIF (+ MP4 with ffmpeg) and PNG
 
 Figures are built on `matplotlib.figure.Figure` with the Agg canvas, so nothing here touches
@@ -24,7 +24,7 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover
     from .leaderboard import AgentRow, Board
 
-__all__ = ["plot_scores", "plot_adaptation", "plot_aoi_vs_n", "plot_board", "render_episode", "EpisodeRender"]
+__all__ = ["plot_scores", "plot_adaptation", "plot_along_axis", "plot_aoi_vs_n", "plot_board", "render_episode", "EpisodeRender"]
 
 _SUBMISSION_COLOUR = "tab:orange"
 _REFERENCE_COLOUR = "tab:blue"
@@ -187,56 +187,78 @@ def plot_adaptation(board: "Board", path: str | Path) -> Path:
     return _save(fig, Path(path))
 
 
-def _n_sensors(rec: Mapping[str, Any]) -> int | None:
-    try:
-        from ..tasks import task_spec
+def _axis_of(board: "Board"):
+    from ..tasks.axis import family_axis
 
-        return int(task_spec(str(rec.get("task_id"))).n_sensors)
-    except (ValueError, KeyError, TypeError):
-        m = re.search(r"n(\d+)", str(rec.get("variant") or rec.get("task_id") or ""))
-        return int(m.group(1)) if m else None
+    return family_axis(board.family)
 
 
-def plot_aoi_vs_n(board: "Board", path: str | Path) -> Path:
-    """Time-averaged (left) and time-max (right) AoI against the number of sensors N, per agent:
-    means over runs with a 95 % normal interval of the mean."""
-    fig = _figure(11, 4.4)
-    axes = fig.subplots(1, 2)
+def _ci_half(values: np.ndarray) -> float:
+    return 1.96 * values.std(ddof=1) / math.sqrt(values.size) if values.size > 1 else 0.0
+
+
+def plot_along_axis(board: "Board", path: str | Path, axis: Any = None) -> Path:
+    """J, time-averaged and time-max AoI against the family's axis (`uavbench.tasks.axis`), per agent:
+    means over runs with a 95 % normal interval of the mean; the lower bound on J as a dotted line.
+    `axis`: a `FamilyAxis` (default: the registered family's); a ValueError if the family has none."""
+    axis = axis if axis is not None else _axis_of(board)
+    if axis is None:
+        raise ValueError(f"family {board.family!r} has a single variant (or is not registered): no axis to plot along")
+    fig = _figure(15, 4.4)
+    axes = fig.subplots(1, 3)
     by_label = _group_records(board)
+    metrics = ("J", "time_avg_aoi", "time_max_aoi")
+    bound: dict[float, list[float]] = defaultdict(list)
     for i, row in enumerate(board.rows):
-        per_n: dict[int, list[Mapping[str, Any]]] = defaultdict(list)
+        per_x: dict[float, list[Mapping[str, Any]]] = defaultdict(list)
         for rec in by_label.get(row.label, []):
-            if (n := _n_sensors(rec)) is not None:
-                per_n[n].append(rec)
-        if not per_n:
+            if (x := axis.value(str(rec.get("task_id")))) is not None:
+                per_x[x].append(rec)
+                if (rec.get("metrics") or {}).get("J_bound") is not None:
+                    bound[x].append(float(rec["metrics"]["J_bound"]))
+        if not per_x:
             continue
-        ns = sorted(per_n)
-        colour = _colour(i, row)
-        for ax, metric in zip(axes, ("time_avg_aoi", "time_max_aoi")):
+        xs = sorted(per_x)
+        colour = "black" if row.label == "tour" else _colour(i, row)
+        for ax, metric in zip(axes, metrics):
             means, half = [], []
-            for n in ns:
-                vals = np.array([float(r["metrics"][metric]) for r in per_n[n]
+            for x in xs:
+                vals = np.array([float(r["metrics"][metric]) for r in per_x[x]
                                  if (r.get("metrics") or {}).get(metric) is not None])
                 means.append(vals.mean() if vals.size else np.nan)
-                half.append(1.96 * vals.std(ddof=1) / math.sqrt(vals.size) if vals.size > 1 else 0.0)
-            ax.errorbar(ns, means, yerr=half, marker="o", ms=4, capsize=3, color=colour, label=_label(row),
-                        ls="--" if row.submission else "-")
-    for ax, title in zip(axes, ("time-averaged average AoI (s)", "time-averaged maximum AoI (s)")):
-        ax.set_xlabel("number of sensors N")
+                half.append(_ci_half(vals))
+            ax.errorbar(xs, means, yerr=half, marker="o", ms=4, capsize=3, color=colour, label=_label(row),
+                        ls="--" if row.submission or row.label == "tour" else "-")
+    if bound:
+        xs = sorted(bound)
+        axes[0].plot(xs, [float(np.mean(bound[x])) for x in xs], ls=":", color="0.3", marker="x",
+                     label="lower bound on J")
+    titles = ("J (lower is better)", "time-averaged average AoI (s)", "time-averaged maximum AoI (s)")
+    for ax, title in zip(axes, titles):
+        ax.set_xlabel(axis.label)
         ax.set_ylabel(title)
         ax.grid(color="0.9")
-    axes[0].legend(fontsize=8)
-    fig.suptitle(f"{board.family}, {board.tier} tier: AoI against N (mean, 95 % CI of the mean)", fontsize=10)
+        if axis.ordinal:
+            ax.set_xticks(list(axis.ticks), [axis.ticks[t] for t in axis.ticks])
+    axes[0].legend(fontsize=7)
+    fig.suptitle(f"{board.family}, {board.tier} tier: scores along the family's axis (mean, 95 % CI of the mean)",
+                 fontsize=10)
     return _save(fig, Path(path))
 
 
+def plot_aoi_vs_n(board: "Board", path: str | Path) -> Path:
+    """The density family's picture (the paper's Fig. 3): `plot_along_axis` on its axis, N."""
+    return plot_along_axis(board, path)
+
+
 def plot_board(board: "Board", folder: str | Path) -> list[Path]:
-    """Every plot of one leaderboard section into `folder`; returns the files written."""
+    """Every plot of one leaderboard section into `folder` (the axis plot for families with several
+    variants: `along_<tier>.png`); returns the files written."""
     folder = Path(folder)
     paths = [plot_scores(board, folder / f"scores_{board.slug}.png"),
              plot_adaptation(board, folder / f"adaptation_{board.slug}.png")]
-    if board.family == "density":
-        paths.append(plot_aoi_vs_n(board, folder / f"aoi_vs_n_{board.slug}.png"))
+    if _axis_of(board) is not None:
+        paths.append(plot_along_axis(board, folder / f"along_{board.slug}.png"))
     return paths
 
 
