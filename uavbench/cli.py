@@ -145,6 +145,15 @@ def _run(args: argparse.Namespace) -> int:
     tier = get_tier(args.tier)
     tasks = _task_ids(args)
     agents = args.agents or list_agents()
+    if args.resume_from:
+        from .bench.seeding import seed_store
+
+        try:
+            added = seed_store(args.store, args.resume_from)
+        except FileNotFoundError as exc:
+            raise ValueError(str(exc)) from None
+        print(f"resume: {added} committed record(s) from {', '.join(map(str, args.resume_from))} added to "
+              f"{args.store} (their cells are not run again)", file=sys.stderr)
     records = run_protocol(agents, tasks, tier.name, seeds=args.seeds, store=args.store, executor=args.executor,
                            workers=args.workers, timeout_s=args.timeout, memory_mb=args.memory_mb,
                            progress=not args.no_progress, indices=args.indices, address=args.address,
@@ -228,6 +237,10 @@ def add_run_command(subparsers: Any) -> None:
     run.add_argument("--out", type=Path, default=None,
                      help="folder for summary.json, curves.csv, tensorboard/ and leaderboards/ (default: the store's)")
     run.add_argument("--retry-failed", action="store_true", help="run failed cells again (ok and violations are kept)")
+    run.add_argument("--resume-from", nargs="+", type=Path, default=None, metavar="DIR",
+                     help="first copy the finished records committed in these leaderboard folders (e.g. leaderboards "
+                          "or leaderboards/density) into the store, so their cells are not run again (same code, "
+                          "configuration and seed only)")
     run.add_argument("--no-progress", action="store_true", help="no progress bars")
     run.add_argument("--json", action="store_true", help="print the leaderboard rows as JSON")
     run.add_argument("--strict", action="store_true", help="exit 1 if any run failed or violated its budget")
