@@ -11,6 +11,9 @@ Registered names (`make_agent(name, tier=..., seed=...)`, single-UAV):
                   the observation), then PPO; fine-tuned by PPO on the test task
     cellpick-rl   the same network and controller trained by PPO alone (the control of the imitation start)
     ppo-mlp       the paper's MLP over the paper observation, four moves (out-of-area masked), native PPO
+    cellpick-fleet  the cell picker for K >= 1 UAVs (one shared network; what the other UAVs are doing
+                  as two more features per cell; fleet.py): greedy-imitation start, then PPO on the
+                  fleet's AoI-drop reward
     mldrl-cell    MLDRL (the paper's MAML-TRPO meta-learning) over the cell picker: greedy-imitation
                   start, meta-iterations on the native rollouts, inner-rule adaptation (cell_meta.py)
 
@@ -23,11 +26,12 @@ from typing import Any
 
 from ..registry import list_agents, register_agent
 
-__all__ = ["NativeAgent", "CellPickRLAgent", "NativePPOAgent", "MLDRLCellAgent", "NativeConfig", "PPOConfig",
+__all__ = ["NativeAgent", "CellPickRLAgent", "NativePPOAgent", "FleetCellPickAgent", "MLDRLCellAgent", "NativeConfig", "PPOConfig",
            "NativeTrainer", "CellMetaConfig", "CellMetaTrainer", "AGENTS"]
 
 _LAZY = {
-    "NativeAgent": ".agent", "CellPickRLAgent": ".agent", "NativePPOAgent": ".agent", "MLDRLCellAgent": ".meta_agent",
+    "NativeAgent": ".agent", "CellPickRLAgent": ".agent", "NativePPOAgent": ".agent", "FleetCellPickAgent": ".agent",
+    "MLDRLCellAgent": ".meta_agent",
     "NativeConfig": ".config", "PPOConfig": ".ppo", "NativeTrainer": ".ppo",
     "CellMetaConfig": ".cell_meta", "CellMetaTrainer": ".cell_meta",
 }
@@ -39,6 +43,8 @@ AGENTS: dict[str, tuple[str, str]] = {
     "cellpick-rl": ("CellPickRLAgent", "Cell picker trained by PPO alone (native trainer): the control of cellpick"),
     "ppo-mlp": ("NativePPOAgent", "The paper's MLP, four masked moves, PPO on the native trainer (pre-trained, "
                                   "fine-tuned)"),
+    "cellpick-fleet": ("FleetCellPickAgent", "Cell picker for fleets of K >= 1 UAVs (shared network, the other "
+                                             "UAVs' targets as features): greedy-imitation start, then PPO"),
     "mldrl-cell": ("MLDRLCellAgent", "MLDRL (MAML-TRPO meta-learning) over the cell picker: greedy-imitation "
                                      "start, meta-iterations, inner-rule adaptation; beyond the paper"),
 }
@@ -74,7 +80,7 @@ IMITATION_NOTE = ("imitation start: DAgger on the paper's greedy max-AoI rule re
                   "(a share of the pre-training budget, docs/native.md), then PPO")
 META_NOTE = ("imitation start: DAgger on the paper's greedy max-AoI rule read from the observation "
              "(a share of the pre-training budget, docs/native.md), then MLDRL meta-iterations")
-TRAINING_NOTES = {"NativeAgent": IMITATION_NOTE, "MLDRLCellAgent": META_NOTE}
+TRAINING_NOTES = {"NativeAgent": IMITATION_NOTE, "FleetCellPickAgent": IMITATION_NOTE, "MLDRLCellAgent": META_NOTE}
 
 
 def _register() -> None:

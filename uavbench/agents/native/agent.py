@@ -27,6 +27,7 @@ from ..checkpoint import CheckpointError, library_versions, load_checkpoint_dir,
 from ..sampling import sample_from_logits
 from .config import NativeConfig
 from .controllers import CELL_FEATURES, CellController, MoveController
+from .fleet import FLEET_FEATURES, FleetCellController, FleetGreedyTeacher
 from .networks import CellScorer, MovePolicy
 from .ppo import NativeTrainer
 from . import IMITATION_NOTE
@@ -39,17 +40,23 @@ FORMAT_VERSION = 1
 META_FILE = "native.json"
 
 
-def _layout_and_params(target: Any) -> tuple[NDArray[np.float64], SystemParams]:
-    """The post-disaster layout and parameters of a Task, or the layout of a single-UAV uavbench env."""
+def _layout_params_uavs(target: Any) -> tuple[NDArray[np.float64], SystemParams, int]:
+    """The post-disaster layout, parameters and K of a Task, or of a uavbench env's scenario."""
     if hasattr(target, "after") and hasattr(target, "params") and hasattr(target, "layout"):
-        return np.asarray(target.after, dtype=np.float64), target.params
+        return np.asarray(target.after, dtype=np.float64), target.params, int(getattr(target, "n_uavs", 1))
     base = getattr(target, "unwrapped", target)
     scenario = getattr(base, "scenario", None)
     if scenario is None:
         raise TypeError(f"adapt takes a uavbench Task or a uavbench env, got {type(target).__name__}")
-    if scenario.n_uavs != 1:
-        raise ValueError(f"the native agents are single-UAV; this env has K = {scenario.n_uavs} UAVs")
-    return np.asarray(scenario.positions, dtype=np.float64), scenario.params
+    return np.asarray(scenario.positions, dtype=np.float64), scenario.params, int(scenario.n_uavs)
+
+
+def _layout_and_params(target: Any) -> tuple[NDArray[np.float64], SystemParams]:
+    """The post-disaster layout and parameters of a single-UAV Task or uavbench env."""
+    layout, params, k = _layout_params_uavs(target)
+    if k != 1:
+        raise ValueError(f"this native agent is single-UAV; the task has K = {k} UAVs (cellpick-fleet drives fleets)")
+    return layout, params
 
 
 class NativeAgent(Agent):
@@ -91,6 +98,8 @@ class NativeAgent(Agent):
         self._pretrainer: NativeTrainer | None = None
         self._controller: Any = None
         self._started = False
+        self.n_uavs = 1
+        """K of the tasks trained on (the fleet controller's; 1 for the others)."""
 
     def __repr__(self) -> str:
         c = self.config
@@ -98,7 +107,9 @@ class NativeAgent(Agent):
                 f"n_envs={c.ppo.n_envs}, seed={self.seed})")
 
     # ------------------------------------------------------------------ building
-    def _make_controller(self, params: SystemParams, n: int):
+    def _make_controller(self, params: SystemParams, n: int, n_uavs: int | None = None):
+        if self.config.controller == "fleet":
+            return FleetCellController(params, n, n_uavs or self.n_uavs, self.config.max_candidates)
         if self.config.controller == "cell":
             return CellController(params, n, self.config.max_candidates)
         return MoveController(params, n)
@@ -110,8 +121,9 @@ class NativeAgent(Agent):
         if self.net is None:
             with torch.random.fork_rng(devices=[]):
                 torch.manual_seed(self.seed)
-                if self.config.controller == "cell":
-                    self.net = CellScorer(len(CELL_FEATURES), self.config.width, self.config.attention)
+                if self.config.controller in ("cell", "fleet"):
+                    features = FLEET_FEATURES if self.config.controller == "fleet" else CELL_FEATURES
+                    self.net = CellScorer(len(features), self.config.width, self.config.attention)
                 else:
                     self.net = MovePolicy(n_sensors + 2 * params.n_cells + 1, self.config.hidden)
             self.params = params
@@ -125,8 +137,14 @@ class NativeAgent(Agent):
         ppo = self.config.ppo
         if lr is not None or n_envs is not None:
             ppo = ppo.replace(lr=lr if lr is not None else ppo.lr, n_envs=n_envs if n_envs is not None else ppo.n_envs)
-        teacher = make_teacher(self.config.teacher)
-        return NativeTrainer(self.net, self._make_controller, params, ppo, seed=seed, teacher=teacher)
+        if self.config.controller == "fleet":
+            if self.config.teacher not in (None, "greedy"):
+                raise ValueError(f"the fleet cell picker imitates the greedy rule only, not {self.config.teacher!r}")
+            teacher = FleetGreedyTeacher() if self.config.teacher else None
+        else:
+            teacher = make_teacher(self.config.teacher)
+        return NativeTrainer(self.net, self._make_controller, params, ppo, seed=seed, teacher=teacher,
+                             n_uavs=self.n_uavs)
 
     @contextmanager
     def _threads(self) -> Iterator[None]:
@@ -159,6 +177,7 @@ class NativeAgent(Agent):
         params = tasks[0].params
         if any(t.params != params for t in tasks[1:]):
             raise ValueError("all train tasks must share their SystemParams (one family variant)")
+        self._set_uavs({int(getattr(t, "n_uavs", 1)) for t in tasks})
         layouts = [np.asarray(t.layout(phase), dtype=np.float64) for t in tasks for phase in self.config.pretrain_phases]
         self._ensure_net(params, len(layouts[0]))
         if self._pretrainer is None:
@@ -183,8 +202,9 @@ class NativeAgent(Agent):
         The first call on a task starts from the pre-trained policy; later calls on the same
         task continue (same optimiser state). Unused budget of a call is not carried over.
         """
-        layout, params = _layout_and_params(env)
-        if not self.config.adapt or budget_steps < params.max_decisions:
+        layout, params, n_uavs = _layout_params_uavs(env)
+        self._set_uavs({n_uavs})
+        if not self.config.adapt or budget_steps < params.max_decisions * n_uavs:
             return []
         self._ensure_net(params, len(layout))
         key = layout.tobytes()
@@ -203,11 +223,11 @@ class NativeAgent(Agent):
     def reset(self, context: AgentContext) -> None:
         if context.obs_mode != self.obs_mode:
             raise ValueError(f"{self.name} acts on the {self.obs_mode} observation, got obs_mode={context.obs_mode!r}")
-        if context.n_uavs != 1:
+        if context.n_uavs != 1 and self.config.controller != "fleet":
             raise ValueError(f"{self.name} is a single-UAV agent; this batch has K = {context.n_uavs} UAVs")
         if self.params is None:
             raise RuntimeError(f"{self.name} has no policy yet: call pretrain, adapt or NativeAgent.load first")
-        self._controller = self._make_controller(self.params, context.n_envs)
+        self._controller = self._make_controller(self.params, context.n_envs, context.n_uavs)
         self._started = False
 
     def act(self, obs: NDArray[np.float32], context: AgentContext) -> NDArray[np.int64]:
@@ -215,6 +235,8 @@ class NativeAgent(Agent):
         if self.net is None or self.params is None:
             raise RuntimeError(f"{self.name} has no policy yet: call pretrain, adapt or NativeAgent.load first")
         x = np.asarray(obs, dtype=np.float32)
+        if self.config.controller == "fleet":
+            return self._act_fleet(x, context)
         if x.ndim < 3 or x.shape[1] != 1:
             raise ValueError(f"{self.name} is a single-UAV agent: expected observations (B, 1, ...), got {x.shape}")
         x = x[:, 0]
@@ -227,13 +249,43 @@ class NativeAgent(Agent):
         ctrl.observe(x)
         rows = np.flatnonzero(ctrl.needs_decision())
         if rows.size:
-            inputs = ctrl.inputs(x, rows)
-            with torch.no_grad():
-                logits, _ = self.net({k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in inputs.items()})
-            logits = logits.double().numpy()
-            choice = logits.argmax(-1) if self.config.act_mode == "greedy" else sample_from_logits(logits, context.rng)
-            ctrl.apply(rows, choice.astype(np.int64))
+            ctrl.apply(rows, self._choose(ctrl.inputs(x, rows), context))
         return ctrl.moves()[:, None]
+
+    def _choose(self, inputs: dict[str, NDArray], context: AgentContext) -> NDArray[np.int64]:
+        with torch.no_grad():
+            logits, _ = self.net({k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in inputs.items()})
+        logits = logits.double().numpy()
+        choice = logits.argmax(-1) if self.config.act_mode == "greedy" else sample_from_logits(logits, context.rng)
+        return choice.astype(np.int64)
+
+    def _act_fleet(self, x: NDArray[np.float32], context: AgentContext) -> NDArray[np.int64]:
+        """(B, K, 6, C, C) -> (B, K) moves; the ready UAVs that have arrived choose, one after the other."""
+        if x.ndim != 5:
+            raise ValueError(f"{self.name} acts on grid observations (B, K, 6, C, C), got {x.shape}")
+        if self._controller is None or self._controller.n_envs != len(x) or self._controller.n_uavs != x.shape[1]:
+            self.reset(context)
+        ctrl = self._controller
+        if not self._started:
+            ctrl.start(x)
+            self._started = True
+        ctrl.observe(x)
+        ready = np.asarray(context.ready, dtype=bool)
+        for k in range(x.shape[1]):
+            rows = np.flatnonzero(ctrl.needs_decision(k) & ready[:, k])
+            if rows.size:
+                ctrl.apply(rows, self._choose(ctrl.inputs(x, rows, k), context), k)
+        return ctrl.moves()
+
+    def _set_uavs(self, counts: set[int]) -> None:
+        """Check the K of the tasks trained on: one K; K > 1 only for the fleet controller."""
+        if len(counts) != 1:
+            raise ValueError(f"all tasks of one run must have the same number of UAVs, got {sorted(counts)}")
+        (k,) = counts
+        if k != 1 and self.config.controller != "fleet":
+            raise ValueError(f"{self.name} is a single-UAV agent; the tasks have K = {k} UAVs "
+                             "(cellpick-fleet drives fleets)")
+        self.n_uavs = k
 
     # ------------------------------------------------------------------ checkpoints
     def save(self, path: str | os.PathLike) -> None:
@@ -242,7 +294,8 @@ class NativeAgent(Agent):
             raise RuntimeError("nothing to save: call pretrain or adapt first")
         meta = {"agent": self.name, "config": self.config.to_dict(), "seed": self.seed,
                 "system_params": self.params.to_dict(), "n_sensors": self._n_sensors(),
-                "history": self.history, "learning_curve": self.learning_curve, "total_env_steps": self.total_steps}
+                "history": self.history, "learning_curve": self.learning_curve, "total_env_steps": self.total_steps,
+                "n_uavs": self.n_uavs}
         save_checkpoint_dir(path, self.net.state_dict(), meta, format=FORMAT, format_version=FORMAT_VERSION,
                             meta_file=META_FILE, versions=library_versions())
 
@@ -280,6 +333,7 @@ class NativeAgent(Agent):
         agent.history = list(meta.get("history") or [])
         agent.learning_curve = list(meta.get("learning_curve") or [])
         agent.total_steps = int(meta.get("total_env_steps", 0))
+        agent.n_uavs = int(meta.get("n_uavs", 1))
         return agent
 
 
@@ -310,6 +364,19 @@ class NativePPOAgent(NativeAgent):
         super().__init__(config, tier=tier, seed=seed, **changes)
 
 
+class FleetCellPickAgent(NativeAgent):
+    """cellpick-fleet: the cell picker for K >= 1 UAVs (shared network, what the others do as features),
+    greedy-imitation start, then PPO on the fleet's AoI-drop reward."""
+
+    name = "cellpick-fleet"
+
+    def __init__(self, config: NativeConfig | dict | None = None, *, tier: str | None = None, seed: int = 0,
+                 **changes: Any) -> None:
+        if config is None:
+            config = NativeConfig.for_tier(tier, controller="fleet")
+        super().__init__(config, tier=tier, seed=seed, **changes)
+
+
 _AGENT_CLASSES: dict[str, type[NativeAgent]] = {
-    cls.name: cls for cls in (NativeAgent, CellPickRLAgent, NativePPOAgent)
+    cls.name: cls for cls in (NativeAgent, CellPickRLAgent, NativePPOAgent, FleetCellPickAgent)
 }

@@ -10,7 +10,7 @@ from .ppo import PPOConfig
 
 __all__ = ["NativeConfig", "CONTROLLERS", "ACT_MODES"]
 
-CONTROLLERS: tuple[str, ...] = ("cell", "move")
+CONTROLLERS: tuple[str, ...] = ("cell", "move", "fleet")
 ACT_MODES: tuple[str, ...] = ("greedy", "sample")
 _PHASES = ("before", "after")
 
@@ -21,7 +21,8 @@ class NativeConfig:
 
     controller: str = "cell"
     """"cell": pick the next occupied cell (grid observation, `CellScorer`); "move": the paper's
-    four moves (paper observation, the paper's MLP)."""
+    four moves (paper observation, the paper's MLP); "fleet": the cell picker for K >= 1 UAVs
+    (`fleet.py`: two features more per cell, what the other UAVs are doing)."""
     width: int = 32
     """Width of the `CellScorer`'s layers."""
     attention: bool = False
@@ -56,7 +57,7 @@ class NativeConfig:
             raise ValueError(f"NativeConfig.act_mode must be one of {ACT_MODES}, got {self.act_mode!r}")
         if self.teacher not in (None, "greedy", "tour"):
             raise ValueError(f"NativeConfig.teacher must be 'greedy', 'tour' or None, got {self.teacher!r}")
-        if self.teacher is not None and self.controller != "cell":
+        if self.teacher is not None and self.controller == "move":
             raise ValueError(f"the {self.teacher} teacher picks cells: it needs controller='cell'")
         if not self.pretrain_phases or any(p not in _PHASES for p in self.pretrain_phases):
             raise ValueError(f"NativeConfig.pretrain_phases must be entries of {_PHASES}, got {self.pretrain_phases!r}")
@@ -69,7 +70,7 @@ class NativeConfig:
 
     @property
     def obs_mode(self) -> str:
-        return "grid" if self.controller == "cell" else "paper"
+        return "paper" if self.controller == "move" else "grid"
 
     def replace(self, **changes: Any) -> "NativeConfig":
         ppo_changes = {k: changes.pop(k) for k in list(changes) if k in {f.name for f in dataclasses.fields(PPOConfig)}}

@@ -238,6 +238,10 @@ class CellController:
             out["label"] = np.where(hit.any(axis=1), hit.argmax(axis=1), -1).astype(np.int64)
         return out
 
+    def slot_cells(self, rows: NDArray[np.int64]) -> NDArray[np.int64]:
+        """(n, P) the cell of each candidate slot of the last `inputs` of these copies."""
+        return self._slot_cells[rows]
+
     def apply(self, rows: NDArray[np.int64], choice: NDArray[np.int64]) -> None:
         self.target[rows] = self._slot_cells[rows, choice]
 

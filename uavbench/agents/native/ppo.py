@@ -123,8 +123,10 @@ class NativeTrainer:
 
     def __init__(self, net: nn.Module, make_controller: Callable[[SystemParams, int], Any], params: SystemParams,
                  config: PPOConfig, *, seed: int = 0,
-                 teacher: Teacher | None = None) -> None:
+                 teacher: Teacher | None = None, n_uavs: int = 1) -> None:
+        """`make_controller(params, n)`: the controller of n copies (a fleet one when `n_uavs` > 1)."""
         self.net = net
+        self.n_uavs = int(n_uavs)
         self.make_controller = make_controller
         self.params = params
         self.cfg = config
@@ -161,20 +163,24 @@ class NativeTrainer:
         return compiled
 
     def copies_that_fit(self, budget_left: int) -> int:
-        """How many whole episodes fit in `budget_left` env steps, at most `n_envs`."""
-        return int(min(self.cfg.n_envs, budget_left // self.params.max_decisions))
+        """How many whole episodes fit in `budget_left` env steps, at most `n_envs`. A single UAV's episode
+        costs at most max_decisions steps; a fleet's about K times that, plus the moves of copies that
+        finished first and restarted (a quarter more is allowed; `collect` caps the steps exactly)."""
+        per_copy = self.params.max_decisions if self.n_uavs == 1 else int(1.25 * self.params.max_decisions * self.n_uavs)
+        return int(min(self.cfg.n_envs, budget_left // per_copy))
 
     def collect(self, layouts: Sequence[NDArray[np.float64]], n: int, *, label: bool = False,
-                sample: bool = True) -> DecisionBatch:
-        """One episode on each of `n` copies of layouts drawn from `layouts`."""
+                sample: bool = True, max_env_steps: int | None = None) -> DecisionBatch:
+        """One episode on each of `n` copies of layouts drawn from `layouts` (at most `max_env_steps` steps)."""
         compiled = self._layouts(layouts, n)
-        sim = BatchedSim(compiled, self.params)
+        sim = BatchedSim(compiled, self.params, n_uavs=self.n_uavs)
         controller = self.make_controller(self.params, n)
         teacher = self.teacher if label else None
         if teacher is not None:
             teacher.prepare(controller, compiled, self.params)
         batch = run_episodes(sim, controller, self.policy(sample), gamma=self.cfg.gamma,
-                             train_reward=self.cfg.train_reward, teacher=teacher.label if teacher else None)
+                             train_reward=self.cfg.train_reward, teacher=teacher.label if teacher else None,
+                             max_env_steps=max_env_steps)
         self.total_steps += batch.env_steps
         return batch
 
@@ -267,13 +273,16 @@ class NativeTrainer:
         logs = []
         while (n := self.copies_that_fit(budget_steps - used)) >= 1:
             t0 = time.perf_counter()
-            batch = self.collect(layouts, n, label=phase == "imitation")
+            batch = self.collect(layouts, n, label=phase == "imitation", max_env_steps=budget_steps - used)
             t1 = time.perf_counter()
+            if not len(batch):  # every copy cut short by the step cap: nothing to learn from
+                used += batch.env_steps
+                break
             stats = self.imitation_update(batch) if phase == "imitation" else self.ppo_update(batch)
             used += batch.env_steps
             log = {"phase": phase, "iteration": len(self.history), "env_steps": batch.env_steps,
                    "total_env_steps": self.total_steps, "copies": n, "decisions": len(batch),
-                   "mean_J": float(np.nanmean(batch.episode_J)), "mean_return": float(batch.episode_return.mean()),
+                   "mean_J": float(np.nanmean(batch.episode_J)), "mean_return": float(np.nanmean(batch.episode_return)) if np.isfinite(batch.episode_return).any() else float("nan"),
                    "rollout_s": t1 - t0, "update_s": time.perf_counter() - t1, **stats}
             self.history.append(log)
             logs.append(log)
