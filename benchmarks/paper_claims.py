@@ -25,8 +25,10 @@ import numpy as np
 from uavbench.bench.stats import poi_interval, stratified_bootstrap
 from uavbench.bench.store import Store
 
-LEARNED = ("cellpick", "cellpick-rl", "ppo-mlp", "mldrl", "tlppo", "tla2c", "tldqn", "tlppo-shared", "ppo", "a2c",
-           "dqn", "ppo-shared")
+LEARNED = ("cellpick", "mldrl-cell", "cellpick-rl", "ppo-mlp", "mldrl", "tlppo", "tla2c", "tldqn", "tlppo-shared",
+           "ppo", "a2c", "dqn", "ppo-shared", "cellpick-fleet")
+#: The meta-learners, each compared with every other learned agent (the paper's claim: MLDRL is best).
+META_LEARNERS = ("mldrl", "mldrl-cell")
 NON_LEARNING = ("tour", "greedy-max-aoi", "random")
 
 
@@ -116,22 +118,23 @@ def main() -> None:
             lines.append(f"| {other} | {poi.value:.2f} [{poi.low:.2f}, {poi.high:.2f}] | "
                          + _difference([(strata[other]["J"][k], strata["greedy-max-aoi"]["J"][k]) for k in shared])
                          + " |")
-    lines += ["", "MLDRL against each learned agent, paired by variant (P: probability that a run of MLDRL has "
-              "the lower J; differences: MLDRL minus the other, with CIs):", "",
-              "| MLDRL vs | P(MLDRL's J lower) | gain difference | AUC difference | J difference |",
-              "|---|---:|---:|---:|---:|"]
-    for other in agents:
-        if other == "mldrl" or other in NON_LEARNING:
-            continue
-        shared = [k for k in keys if strata[other]["J"].get(k) and strata["mldrl"]["J"].get(k)]
-        if not shared:
-            continue
-        # higher is better for the probability of improvement: negate J
-        poi = poi_interval([[-v for v in strata["mldrl"]["J"][k]] for k in shared],
-                           [[-v for v in strata[other]["J"][k]] for k in shared])
-        diffs = [_difference([(strata["mldrl"][m][k], strata[other][m][k]) for k in shared])
-                 for m in ("gain", "auc", "J")]
-        lines.append(f"| {other} | {poi.value:.2f} [{poi.low:.2f}, {poi.high:.2f}] | " + " | ".join(diffs) + " |")
+    for meta in (m for m in META_LEARNERS if m in agents):
+        lines += ["", f"{meta} against each learned agent, paired by variant (P: probability that a run of {meta} "
+                  "has the lower J; differences: it minus the other, with CIs):", "",
+                  f"| {meta} vs | P({meta}'s J lower) | gain difference | AUC difference | J difference |",
+                  "|---|---:|---:|---:|---:|"]
+        for other in agents:
+            if other == meta or other in NON_LEARNING:
+                continue
+            shared = [k for k in keys if strata[other]["J"].get(k) and strata[meta]["J"].get(k)]
+            if not shared:
+                continue
+            # higher is better for the probability of improvement: negate J
+            poi = poi_interval([[-v for v in strata[meta]["J"][k]] for k in shared],
+                               [[-v for v in strata[other]["J"][k]] for k in shared])
+            diffs = [_difference([(strata[meta][m][k], strata[other][m][k]) for k in shared])
+                     for m in ("gain", "auc", "J")]
+            lines.append(f"| {other} | {poi.value:.2f} [{poi.low:.2f}, {poi.high:.2f}] | " + " | ".join(diffs) + " |")
     text = "\n".join(lines)
     print(text)
     if args.out is not None:
