@@ -284,6 +284,13 @@ def test_a_family_added_later_gets_its_axis_plot_and_section(tmp_path):
     assert (out / "toyaxis" / "along_smoke.png").read_bytes()[:8] == PNG_MAGIC
     md = (out / "toyaxis" / "LEADERBOARD.md").read_text()
     assert "`uavbench/toyaxis-long-v0`" in md and "along_smoke.png" in md
+    index = (out / "README.md").read_text()
+    toy_line = next(line for line in index.splitlines() if "toyaxis" in line)
+    # the finding, from the numbers: the tour's J doubles from the short horizon to the long one
+    tour_short = sum(AGENTS["tour"][1][:2]) / 2
+    assert f"tour {tour_short:,.0f} → {2 * tour_short:,.0f} (+100 %)" in toy_line
+    assert "horizon s 600 to 1200" in toy_line
+    assert "+100 %" in (out / "index.html").read_text()
     board = build_boards(records)["toyaxis"][0]
     with pytest.raises(ValueError, match="no axis"):
         plot_along_axis(build_boards(paper_records())["paper"][0], tmp_path / "x.png")

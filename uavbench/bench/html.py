@@ -262,11 +262,12 @@ def render_family_html(family: str, boards: Sequence["Board"], plots: Mapping[st
 
 def render_index_html(boards: Mapping[str, Sequence["Board"]]) -> str:
     """The HTML text of `leaderboards/index.html`: one row per family and section."""
+    from .findings import section_finding
     from .leaderboard import section_title
 
     head = "".join(f'<th data-key="{k}" data-type="{t}" class="{t}">{_e(n)}</th>' for k, n, t in (
         ("family", "family", "text"), ("section", "section", "text"), ("agent", "best agent", "text"),
-        ("mean_J", "its mean J", "num"), ("runs", "agents", "num")))
+        ("mean_J", "its mean J", "num"), ("runs", "agents", "num"), ("finding", "finding", "text")))
     rows = []
     for family, sections in sorted(boards.items()):
         for b in sections:
@@ -279,6 +280,7 @@ def render_index_html(boards: Mapping[str, Sequence["Board"]]) -> str:
                 f'<td class="num" data-value="{_num_value(best.mean_J.value) if best else ""}">'
                 f'{f"{best.mean_J.value:.1f}" if best else "—"}</td>',
                 f'<td class="num" data-value="{len(b.rows)}">{len(b.rows)}</td>',
+                f'<td class="text">{_e(section_finding(b) or "—")}</td>',
             ]) + "</tr>")
     body = ("<h1>uavbench leaderboards</h1><p class=\"note\">One page per task family; lower J is better.</p>"
             f'<table class="lb" id="lb-index"><thead><tr>{head}</tr></thead><tbody>{"".join(rows)}</tbody></table>')

@@ -500,14 +500,19 @@ def render_leaderboard(
 
 
 def _write_index(out: Path, boards: Mapping[str, Sequence[Board]], *, html: bool) -> list[Path]:
-    lines = ["# Leaderboards", "", "One folder per task family; lower J is better.", "",
-             "| family | sections | agents | best (mean J) |", "|---|---|---|---|"]
+    from .findings import section_finding
+
+    lines = ["# Leaderboards", "", "One folder per task family; lower J is better. The finding is written from "
+             "the records of the family's last section (uavbench.bench.findings).", "",
+             "| family | sections | agents | best (mean J) | finding |", "|---|---|---|---|---|"]
     for family, sections in sorted(boards.items()):
         agents = sorted({row.label for b in sections for row in b.rows})
         best = "; ".join(f"{b.tier}: {b.rows[0].label} ({b.rows[0].mean_J.value:.1f})" for b in sections
                          if b.rows and b.rows[0].mean_J is not None)
+        finding = section_finding(sections[-1]) if sections else ""
         lines.append(f"| [{family}]({_FILE_SAFE.sub('-', family)}/LEADERBOARD.md) | "
-                     f"{', '.join(section_title(b) for b in sections)} | {len(agents)} | {best or '—'} |")
+                     f"{', '.join(section_title(b) for b in sections)} | {len(agents)} | {best or '—'} | "
+                     f"{finding or '—'} |")
     readme = out / "README.md"
     readme.write_text("\n".join(lines) + "\n", encoding="utf-8")
     paths = [readme]
