@@ -199,6 +199,8 @@ def test_leaderboard_and_plot_commands(tmp_path, capsys):
     out = tmp_path / "lb"
     assert main(["leaderboard", "--store", str(src), "--out", str(out), "--no-html"]) == 0
     assert (out / "paper" / "LEADERBOARD.md").exists() and not (out / "paper" / "index.html").exists()
+    assert main(["leaderboard", "--store", str(src), "--out", str(out), "--no-html", "--family", "paper"]) == 0
+    assert "[density](density/LEADERBOARD.md)" in (out / "README.md").read_text()  # one family re-rendered, all listed
     plots = tmp_path / "plots"
     assert main(["plot", "--store", str(src), "--out", str(plots), "--family", "density"]) == 0
     assert sorted(p.name for p in (plots / "density").iterdir()) == [

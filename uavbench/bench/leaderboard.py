@@ -468,9 +468,8 @@ def render_leaderboard(
     records, _superseded = newest_per_cell(records)
     sub_dir = Path(submissions_dir) if submissions_dir is not None else out / SUBMISSIONS_DIR
     records += load_submission_records(sub_dir)  # tagged with their name: never merged with other runs
-    boards = build_boards(records, seed=seed)
-    if families is not None:
-        boards = {f: b for f, b in boards.items() if f in set(families)}
+    every_board = build_boards(records, seed=seed)
+    boards = every_board if families is None else {f: b for f, b in every_board.items() if f in set(families)}
     written: list[Path] = []
     out.mkdir(parents=True, exist_ok=True)
     for family, sections in boards.items():
@@ -494,8 +493,8 @@ def render_leaderboard(
             page = family_dir / "index.html"
             page.write_text(render_family_html(family, sections, plot_files), encoding="utf-8")
             written.append(page)
-    if boards:
-        written += _write_index(out, boards, html=html)
+    if boards:  # the index lists every family, also those not re-rendered this time
+        written += _write_index(out, every_board, html=html)
     return written
 
 
