@@ -375,7 +375,7 @@ def test_two_uavs_event_driven_hand_case():
     _, rew, _, _, inf = env.step({"uav_0": 0, "uav_1": 3})
     assert inf["uav_0"]["t"] == pytest.approx(2.6, abs=1e-12)
     assert inf["uav_0"]["ready"] and not inf["uav_1"]["ready"]
-    assert inf["uav_1"]["action_mask"].tolist() == [0, 0, 0, 0]
+    assert inf["uav_1"]["action_mask"].tolist() == [1, 0, 0, 0]  # busy: the placeholder only
     assert rew["uav_1"] == 0.0
     assert rew["uav_0"] == pytest.approx(10 / 3.6 + 10 / 3.6, rel=1e-12)
     # epoch 2: uav_0 right -> (1, 1), arrives 5.2, receives SN 0 at 5.2 + x0, SN 1 at 5.2 + 2 x0;

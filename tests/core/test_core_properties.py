@@ -310,7 +310,7 @@ def test_event_driven_semantics(sc, data):
                 else:
                     assert rew[a] > 0.0 or geo.p["weight_avg_aoi"] + geo.p["weight_max_aoi"] == 0.0
             else:
-                assert infos[a]["action_mask"].tolist() == [0, 0, 0, 0]
+                assert infos[a]["action_mask"].tolist() == [1, 0, 0, 0]  # the placeholder action only
                 assert rew[a] == 0.0
         ready = {a: infos[a]["ready"] for a in agents}
         if any(term.values()):

@@ -171,7 +171,7 @@ def test_aec_view_busy_agent():
     aec.step(0)
     _, _, _, _, info0 = aec.last()  # uav_0's turn again
     assert aec.agent_selection == "uav_0"
-    assert info0["ready"] is False and info0["action_mask"].tolist() == [0, 0, 0, 0]
+    assert info0["ready"] is False and info0["action_mask"].tolist() == [1, 0, 0, 0]  # the placeholder only
     aec.step(2)  # ignored: uav_0 is hovering
     _, _, _, _, info1 = aec.last()
     assert info1["ready"] is True
@@ -188,3 +188,33 @@ def test_save_trajectory(tmp_path):
     env.save_trajectory(str(out))
     assert out.stat().st_size > 1000
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+# ---------------------------------------------------------------------------- flat infos (docs/interop.md)
+def test_flat_info_has_the_same_scalar_keys_at_every_step():
+    """`flat_info=True`: no nested dict, the same keys from reset to the end, J at the end as in "episode"."""
+    env = uavbench.parallel_env(n_uavs=2, n_sensors=10, horizon_s=30.0, seed=1, flat_info=True)
+    ref = uavbench.parallel_env(n_uavs=2, n_sensors=10, horizon_s=30.0, seed=1)
+    _, infos = env.reset(seed=0)
+    ref.reset(seed=0)
+    keys = set(infos["uav_0"])
+    assert "episode" not in keys and {"episode_J", "episode_moves", "ready", "action_mask"} <= keys
+    assert np.isnan(infos["uav_0"]["episode_J"])  # no epoch yet
+    actions = [3, 0, 3, 0, 1, 2] * 20
+    step = 0
+    while env.agents:
+        acts = {a: actions[(step + k) % len(actions)] for k, a in enumerate(env.agents)}
+        step += 1
+        _, _, _, _, infos = env.step(acts)
+        _, _, _, _, ref_infos = ref.step(acts)
+        for a, info in infos.items():
+            assert set(info) == keys
+            assert all(np.ndim(v) <= 1 and not isinstance(v, dict) for v in info.values())
+    for a in infos:
+        for name, value in ref_infos[a]["episode"].items():
+            assert infos[a]["episode_" + name] == value
+
+
+def test_flat_info_must_be_a_bool():
+    with pytest.raises(TypeError, match="flat_info"):
+        uavbench.parallel_env(n_sensors=5, flat_info="yes")

@@ -37,8 +37,9 @@ class AoIParallelEnv(ParallelEnv):
     A step advances to the next decision epoch: the end of the earliest move in progress. A UAV
     whose move has ended is *ready* (`infos[agent]["ready"]`, `infos[agent]["action_mask"]` all
     ones); only ready UAVs' actions are applied. A busy UAV's action may be omitted; when given it
-    must still be a valid action, and it is ignored (its `action_mask` is all zeros). Move ends less
-    than 1e-9 s apart are one epoch. With K = 1 every step is one move, exactly the
+    must still be a valid action, and it is ignored (its `action_mask` allows only the placeholder
+    action 0, so that masked policies stay defined). Every UAV stays in `agents` until the episode
+    ends. Move ends less than 1e-9 s apart are one epoch. With K = 1 every step is one move, exactly the
     paper's semi-Markov model.
 
     ## Reward
@@ -49,12 +50,15 @@ class AoIParallelEnv(ParallelEnv):
     The step whose epoch reaches or passes T terminates the episode for every agent (a true
     terminal: the remaining time is part of the state); there is no truncation. `infos[agent]`
     then holds `"episode"`: J (eq. 9), time-averaged average and maximum AoI, moves, out-of-area moves.
+    With `flat_info=True` every info holds the same scalar keys at every step instead, the episode
+    statistics so far as `episode_J`, `episode_time_avg_aoi`, ... (the form TorchRL and BenchMARL
+    need: they build tensor specs from the first info; docs/interop.md).
 
     ## Arguments
     `n_uavs=1`, `sensor_positions=None` ((N, 2) metres), `n_sensors=120` and `seed=0` for a
     uniform random map, `params=SystemParams()` or keyword overrides of its fields,
-    `obs_mode="paper"`, `render_mode=None`, or `task=ID, split="test", index=0, phase="after"`
-    for a registered task.
+    `obs_mode="paper"`, `render_mode=None`, `flat_info=False`, or `task=ID, split="test", index=0,
+    phase="after"` for a registered task.
 
     ## Version history
     v0: initial release.
@@ -62,7 +66,10 @@ class AoIParallelEnv(ParallelEnv):
 
     metadata = {"name": ENV_NAME, "render_modes": ["rgb_array", "human"], "is_parallelizable": True, "render_fps": 8}
 
-    def __init__(self, *, trail_length: int | None = 60, **kwargs: Any) -> None:
+    def __init__(self, *, trail_length: int | None = 60, flat_info: bool = False, **kwargs: Any) -> None:
+        if not isinstance(flat_info, bool):
+            raise TypeError(f"flat_info must be a bool, got {type(flat_info).__name__} {flat_info!r}")
+        self.flat_info = flat_info
         scenario = resolve_scenario(**kwargs)
         self.scenario = scenario
         self.params = scenario.params
@@ -96,7 +103,7 @@ class AoIParallelEnv(ParallelEnv):
         obs = self._session.reset()
         self.agents = list(self.possible_agents)
         observations = {a: obs[k].copy() for k, a in enumerate(self.agents)}
-        infos = {a: self._session.info(k) for k, a in enumerate(self.agents)}
+        infos = {a: self._session.info(k, flat=self.flat_info) for k, a in enumerate(self.agents)}
         return observations, infos
 
     def step(self, actions: dict[str, Any]):
@@ -127,7 +134,7 @@ class AoIParallelEnv(ParallelEnv):
         rewards = dict(zip(agents, session.last_reward))
         terminations = {a: done for a in agents}
         truncations = {a: False for a in agents}
-        infos = {a: session.info(k) for k, a in enumerate(agents)}
+        infos = {a: session.info(k, flat=self.flat_info) for k, a in enumerate(agents)}
         if done:
             self.agents = []
         return observations, rewards, terminations, truncations, infos

@@ -18,10 +18,19 @@ from ..core.observe import make_observer
 from .config import Scenario
 from .render import FrameRenderer, save_trajectory_png
 
-__all__ = ["SimSession", "episode_stats", "check_action"]
+__all__ = ["SimSession", "episode_stats", "check_action", "PLACEHOLDER_ACTION", "EPISODE_PREFIX"]
+
+#: The one action a busy UAV's `action_mask` allows. The env ignores a busy UAV's action whatever it
+#: is; a mask with one allowed entry (not all zeros) keeps masked policies (TorchRL, BenchMARL,
+#: RLlib) well defined: they draw it with probability 1, so a busy step carries no policy gradient.
+PLACEHOLDER_ACTION = 0
+
+#: With `flat_info=True` the episode statistics so far are in the info as `episode_<name>`.
+EPISODE_PREFIX = "episode_"
 
 _READY_MASK = np.ones(4, dtype=np.int8)
 _BUSY_MASK = np.zeros(4, dtype=np.int8)
+_BUSY_MASK[PLACEHOLDER_ACTION] = 1
 
 
 def check_action(action: Any, who: str) -> int:
@@ -132,13 +141,18 @@ class SimSession:
                 path.append(cell)
         return self.observer()[0]
 
-    def info(self, k: int) -> dict[str, Any]:
+    def info(self, k: int, *, flat: bool = False) -> dict[str, Any]:
+        """UAV `k`'s info. `flat`: the same scalar keys at every step, the episode statistics so far
+        as `episode_<name>` (what tensor-based libraries need), instead of `"episode"` at the end."""
         ready = self._ready[k]
         info: dict[str, Any] = dict(self._shared)
         info["out_of_bounds"] = self.last_oob[k]
         info["ready"] = ready
         info["action_mask"] = _READY_MASK.copy() if ready else _BUSY_MASK.copy()
-        if self.done:
+        if flat:
+            for name, value in episode_stats(self.sim).items():
+                info[EPISODE_PREFIX + name] = value
+        elif self.done:
             info["episode"] = episode_stats(self.sim)
         return info
 
