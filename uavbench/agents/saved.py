@@ -1,8 +1,9 @@
 """Load any saved reference agent from its checkpoint folder, whatever kind wrote it.
 
 `load_saved_agent(folder)` recognises the folder by its metadata file: `native.json` (the native
-trainer's agents), `mldrl.json` (MLDRL) or `agent.json` (the SB3 baselines). A folder that holds
-none of them, or a damaged checkpoint, is a `CheckpointError` saying so.
+trainer's agents), `mldrl.json` (MLDRL), `agent.json` (the SB3 baselines) or `benchmarl.json` (a
+BenchMARL-trained policy, `uavbench.interop.benchmarl_task.save_policy`; needs the interop extra).
+A folder that holds none of them, or a damaged checkpoint, is a `CheckpointError` saying so.
 """
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ from .base import Agent
 __all__ = ["load_saved_agent", "saved_agent_kind", "CHECKPOINT_KINDS"]
 
 #: metadata file -> the kind of agent that writes it.
-CHECKPOINT_KINDS: dict[str, str] = {"native.json": "native", "mldrl.json": "mldrl", "agent.json": "sb3"}
+CHECKPOINT_KINDS: dict[str, str] = {"native.json": "native", "mldrl.json": "mldrl", "agent.json": "sb3",
+                                    "benchmarl.json": "benchmarl"}
 
 
 def _error(message: str) -> Exception:
@@ -25,7 +27,7 @@ def _error(message: str) -> Exception:
 
 
 def saved_agent_kind(folder: str | Path) -> str:
-    """"native", "mldrl" or "sb3": which kind of checkpoint `folder` is (a CheckpointError if none)."""
+    """"native", "mldrl", "sb3" or "benchmarl": which kind of checkpoint `folder` is (a CheckpointError if none)."""
     root = Path(folder)
     if not root.exists():
         raise _error(f"no checkpoint at {root}: the folder does not exist")
@@ -51,6 +53,10 @@ def load_saved_agent(folder: str | Path, **changes: Any) -> Agent:
         from .mldrl import MLDRLAgent
 
         return MLDRLAgent.load(folder)
+    if kind == "benchmarl":
+        from ..interop.benchmarl_task import load_policy
+
+        return load_policy(folder)
     from .sb3.agent import SB3Agent
 
     return SB3Agent.from_checkpoint(folder)  # its loader refuses a damaged agent.json with a CheckpointError

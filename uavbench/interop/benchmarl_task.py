@@ -237,7 +237,8 @@ def _fields(config: Any) -> dict[str, Any]:
 
 
 def save_policy(experiment: Experiment, folder: str | Path) -> Path:
-    """Write the experiment's policy to `folder`: `benchmarl.json` (configs) and `weights.pt`."""
+    """Write the experiment's policy to `folder`: `benchmarl.json` (configs), `weights.pt` and
+    `provenance.json` (so that `uavbench evaluate FOLDER` finds the task)."""
     import torch
 
     import uavbench
@@ -265,6 +266,10 @@ def save_policy(experiment: Experiment, folder: str | Path) -> Path:
     }
     torch.save(experiment.policy.state_dict(), root / WEIGHTS_FILE)
     (root / META_FILE).write_text(json.dumps(meta, indent=2) + "\n")
+    # what `uavbench evaluate FOLDER` reads to pick the task and the evaluation seed
+    provenance = {"agent": f"benchmarl-{algorithm}", "task_id": meta["env_kwargs"]["task"], "seed": meta["seed"],
+                  "frames": meta["frames"], "versions": meta["versions"]}
+    (root / "provenance.json").write_text(json.dumps(provenance, indent=2) + "\n")
     return root
 
 
@@ -305,8 +310,11 @@ def load_policy(folder: str | Path, *, deterministic: bool = True) -> TorchRLPol
                                 critic_model_config=critic_config, seed=int(meta["seed"]), config=config)
         try:
             state = torch.load(root / WEIGHTS_FILE, map_location="cpu", weights_only=True)
+        except Exception as exc:  # torch raises several kinds (OSError, UnpicklingError, RuntimeError)
+            raise _checkpoint_error(f"{root / WEIGHTS_FILE} cannot be loaded as weights: {exc}") from exc
+        try:
             experiment.policy.load_state_dict(state)
-        except (OSError, RuntimeError, KeyError) as exc:
+        except (RuntimeError, KeyError, TypeError) as exc:
             raise _checkpoint_error(f"{root / WEIGHTS_FILE} does not fit the saved configs: {exc}") from exc
         policy = experiment.policy
         experiment.collector.shutdown()
