@@ -12,6 +12,8 @@ stamp=".venv/.uavbench-installed"
 if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
   python -m pip install --quiet --upgrade pip
   python -m pip install --quiet "torch==2.13.0"
-  python -m pip install --quiet -e ".[test,learn,bench]"
+  # torch pinned again in the same resolve: else pip takes the newest torchvision (the interop
+  # extra's BenchMARL needs one) and, with it, a newer torch: the CUDA build.
+  python -m pip install --quiet -e ".[test,learn,bench,interop]" "torch==2.13.0"
   touch "$stamp"
 fi

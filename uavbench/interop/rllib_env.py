@@ -6,8 +6,12 @@
 
 RLlib's wrapper is used unchanged. Every UAV is in the observation dict at every step, so RLlib
 asks every UAV's policy for an action at every step; a busy UAV's action is ignored by the env
-and its reward is 0 (docs/interop.md). With K > 1 each UAV gets its own policy (`uav_<k>`,
-`policy_mapping_fn` maps the agent id to it) or, with `shared=True`, all map to one, `"uav"`.
+and its reward is 0 (docs/interop.md). RLlib reads an action mask only from the observation, so
+`action_mask_in_obs=True` (in `env_config`) turns each observation into RLlib's masking layout,
+`{"observations": obs, "action_mask": mask}`, and `ppo_config(masked=True)` (the default) uses
+RLlib's `ActionMaskingTorchRLModule`: a busy UAV then draws the placeholder action, as in TorchRL.
+With K > 1 each UAV gets its own policy (`uav_<k>`, `policy_mapping_fn` maps the agent id to it)
+or, with `shared=True`, all map to one, `"uav"`.
 """
 
 from __future__ import annotations
@@ -24,13 +28,21 @@ SHARED_POLICY = "uav"
 
 
 def make_rllib_env(env_config: dict[str, Any] | None = None):
-    """RLlib's `ParallelPettingZooEnv` of `uavbench.parallel_env(**env_config)`."""
+    """RLlib's `ParallelPettingZooEnv` of `uavbench.parallel_env(**env_config)`.
+
+    `env_config["action_mask_in_obs"] = True` wraps the env in `MaskInObservation` first.
+    """
     require("ray.rllib", "uavbench.interop.rllib_env")
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 
     import uavbench
 
-    return ParallelPettingZooEnv(uavbench.parallel_env(**dict(env_config or {})))
+    from .mask_obs import MaskInObservation
+
+    config = dict(env_config or {})
+    masked = bool(config.pop("action_mask_in_obs", False))
+    env = uavbench.parallel_env(**config)
+    return ParallelPettingZooEnv(MaskInObservation(env) if masked else env)
 
 
 def register_env(name: str = ENV_NAME) -> str:
@@ -64,13 +76,14 @@ def policy_mapping_fn(shared: bool = False) -> Callable[..., str]:
     return lambda agent_id, episode=None, **kwargs: str(agent_id)
 
 
-def ppo_config(*, shared: bool = False, hidden: tuple[int, ...] = (64, 64), train_batch_size: int = 4_000,
+def ppo_config(*, shared: bool = False, masked: bool = True, hidden: tuple[int, ...] = (64, 64), train_batch_size: int = 4_000,
                minibatch_size: int = 500, num_epochs: int = 2, lr: float = 3e-4, seed: int = 0,
                **env_config: Any):
     """An RLlib `PPOConfig` on `uavbench.parallel_env(**env_config)`, local sampling and learning.
 
     `train_batch_size` counts agent steps of all UAVs together; one env runner (the driver) and
     one local learner, so it runs on a laptop (scale with `.env_runners(...)`, `.learners(...)`).
+    `masked`: the action mask in the observation and RLlib's action-masking module (see above).
     """
     require("ray.rllib", "uavbench.interop.rllib_env")
     from ray.rllib.algorithms.ppo import PPOConfig
@@ -80,6 +93,12 @@ def ppo_config(*, shared: bool = False, hidden: tuple[int, ...] = (64, 64), trai
     name = register_env()
     ids = policy_ids(_n_uavs(env_config), shared=shared)
     module = {"fcnet_hiddens": list(hidden), "vf_share_layers": False}
+    module_class = None
+    if masked:
+        from ray.rllib.examples.rl_modules.classes.action_masking_rlm import ActionMaskingTorchRLModule
+
+        module_class = ActionMaskingTorchRLModule
+        env_config = {**env_config, "action_mask_in_obs": True}
     return (
         PPOConfig()
         .environment(name, env_config=dict(env_config))
@@ -87,7 +106,7 @@ def ppo_config(*, shared: bool = False, hidden: tuple[int, ...] = (64, 64), trai
         .learners(num_learners=0)
         .multi_agent(policies=set(ids), policy_mapping_fn=policy_mapping_fn(shared), policies_to_train=ids)
         .rl_module(rl_module_spec=MultiRLModuleSpec(
-            rl_module_specs={pid: RLModuleSpec(model_config=dict(module)) for pid in ids}))
+            rl_module_specs={pid: RLModuleSpec(module_class=module_class, model_config=dict(module)) for pid in ids}))
         .training(train_batch_size_per_learner=train_batch_size, minibatch_size=minibatch_size,
                   num_epochs=num_epochs, lr=lr)
         .debugging(seed=seed)

@@ -1,0 +1,48 @@
+"""examples/benchmarl_fleet.py trains MAPPO and IPPO from one command and ranks them (tiny budget here)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from interop_helpers import INSTALL_HINT
+
+pytest.importorskip("benchmarl", reason=INSTALL_HINT)
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_example_trains_both_and_evaluates_them(tmp_path):
+    cmd = [sys.executable, str(ROOT / "examples" / "benchmarl_fleet.py"), "--frames", "250", "--frames-per-batch",
+           "250", "--horizon-s", "100", "--episodes", "1", "--out", str(tmp_path)]
+    out = subprocess.run(cmd, cwd=tmp_path, env={**os.environ, "MPLBACKEND": "Agg"}, capture_output=True, text=True,
+                         timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    for algorithm in ("mappo", "ippo"):
+        assert f"{algorithm} (250 frames)" in out.stdout
+        meta = json.loads((tmp_path / algorithm / "benchmarl.json").read_text())
+        assert meta["algorithm"] == algorithm and meta["env_kwargs"]["task"] == "uavbench/fleet-k2-v0"
+    assert "random (reference)" in out.stdout
+
+
+def test_example_agent_class_loads_a_saved_policy(tmp_path, monkeypatch):
+    """`BenchMARLPolicy`, what `uavbench submit` instantiates, is the saved policy."""
+    import numpy as np
+
+    from uavbench.agents import evaluate
+    from uavbench.bench.loading import load_agent
+    from uavbench.interop.benchmarl_task import UavbenchTask, make_experiment, save_policy, train
+
+    experiment = make_experiment("mappo", UavbenchTask.FLEET_K2, task_config={"overrides": {"horizon_s": 100.0}},
+                                 max_frames=100, frames_per_batch=100, minibatch_size=100, minibatch_iters=1, n_envs=1)
+    train(experiment)
+    save_policy(experiment, tmp_path / "mappo")
+    monkeypatch.setenv("UAVBENCH_BENCHMARL_POLICY", str(tmp_path / "mappo"))
+    factory = load_agent(f"{ROOT / 'examples' / 'benchmarl_fleet.py'}:BenchMARLPolicy")
+    agent = factory.factory()
+    res = evaluate(agent, "uavbench/fleet-k2-v0", index=0, episodes=1, bound=False)
+    assert np.isfinite(res.J).all()

@@ -1,0 +1,83 @@
+"""RLlib's ParallelPettingZooEnv over uavbench.parallel_env: the same episode, and short PPO runs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from interop_helpers import INSTALL_HINT, native_episode
+
+torch = pytest.importorskip("torch", reason=INSTALL_HINT)
+pytest.importorskip("ray.rllib", reason=INSTALL_HINT)
+
+from uavbench.interop.rllib_env import make_rllib_env, policy_ids, policy_mapping_fn, ppo_config  # noqa: E402
+
+pytestmark = pytest.mark.xdist_group("ray")
+
+SHORT = dict(task="uavbench/fleet-k2-v0", horizon_s=200.0)
+
+
+@pytest.mark.parametrize("masked", [False, True])
+def test_rllib_env_gives_the_native_episode(masked):
+    """RLlib sends an action for every UAV at every step; the busy ones' are ignored: J is the native one."""
+    env = make_rllib_env({**SHORT, "action_mask_in_obs": masked})
+    obs, infos = env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    actions, busy_seen = [], False
+    while True:
+        assert set(obs) == {"uav_0", "uav_1"}  # every UAV, ready or not, at every step
+        if masked:
+            for a, o in obs.items():
+                np.testing.assert_array_equal(o["action_mask"], infos[a]["action_mask"])
+        busy_seen |= not all(infos[a]["ready"] for a in obs)
+        step = rng.integers(0, 4, size=2)
+        actions.append(step)
+        obs, rewards, terms, truncs, infos = env.step({"uav_0": int(step[0]), "uav_1": int(step[1])})
+        if terms["__all__"]:
+            break
+    assert busy_seen
+    stats, _ = native_episode(actions, **SHORT)
+    assert stats["J"] == env.get_sub_environments.episode_stats()["J"]
+
+
+def test_policy_mapping():
+    assert policy_ids(3) == ["uav_0", "uav_1", "uav_2"] and policy_ids(3, shared=True) == ["uav"]
+    assert policy_mapping_fn()("uav_1", None) == "uav_1"
+    assert policy_mapping_fn(shared=True)("uav_1", None) == "uav"
+
+
+@pytest.fixture(scope="module")
+def ray_local():
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    yield ray
+    ray.shutdown()
+
+
+def test_ppo_with_a_policy_per_uav_and_action_masks(ray_local):
+    algo = ppo_config(masked=True, hidden=(32,), train_batch_size=400, minibatch_size=100, num_epochs=1,
+                      **SHORT).build_algo()
+    try:
+        result = algo.train()
+        assert result["env_runners"]["num_env_steps_sampled_lifetime"] >= 400
+        assert {"uav_0", "uav_1"} <= set(result["learners"])  # both UAVs' policies were updated
+        module = algo.get_module("uav_1")
+        n_obs = make_rllib_env(SHORT).observation_space["uav_1"].shape[0]
+        obs = torch.rand(5, n_obs)
+        busy = torch.tensor([[1.0, 0.0, 0.0, 0.0]] * 5)
+        with torch.no_grad():
+            out = module.forward_inference({"obs": {"observations": obs, "action_mask": busy}})
+        probs = torch.softmax(out["action_dist_inputs"], dim=-1)
+        assert torch.all(probs[:, 0] > 0.999)  # a busy UAV draws the placeholder action
+    finally:
+        algo.stop()
+
+
+def test_ppo_with_one_shared_policy_unmasked(ray_local):
+    algo = ppo_config(shared=True, masked=False, hidden=(32,), train_batch_size=400, minibatch_size=100,
+                      num_epochs=1, **SHORT).build_algo()
+    try:
+        result = algo.train()
+        assert "uav" in result["learners"] and "uav_0" not in result["learners"]
+    finally:
+        algo.stop()
