@@ -26,6 +26,13 @@ def test_parallel_api(n_uavs, obs_mode):
 
 
 @FLEETS
+def test_parallel_and_aec_api_with_flat_info(n_uavs):
+    """`flat_info=True` (the form TorchRL and BenchMARL need) passes PettingZoo's checkers too."""
+    parallel_api_test(uavbench.parallel_env(n_uavs=n_uavs, flat_info=True, **SMALL), num_cycles=400)
+    api_test(uavbench.env(n_uavs=n_uavs, flat_info=True, **SMALL), num_cycles=400)
+
+
+@FLEETS
 @MODES
 def test_aec_api(n_uavs, obs_mode):
     env = uavbench.env(n_uavs=n_uavs, obs_mode=obs_mode, **SMALL)

@@ -39,6 +39,23 @@ def test_rllib_env_gives_the_native_episode(masked):
     assert stats["J"] == env.get_sub_environments.episode_stats()["J"]
 
 
+def test_mask_in_observation_is_rllibs_layout():
+    """{"observations", "action_mask"}, the mask float32 as RLlib's masking module takes it (it takes the
+    log), so not PettingZoo's int8 convention for masks in observations."""
+    import uavbench
+    from uavbench.interop.mask_obs import MaskInObservation
+
+    env = MaskInObservation(uavbench.parallel_env(n_uavs=3, n_sensors=20, horizon_s=100.0))
+    obs, infos = env.reset(seed=0)
+    while env.agents:
+        for a in env.possible_agents:
+            assert env.observation_space(a).contains(obs[a])
+            assert obs[a]["action_mask"].dtype == np.float32
+            np.testing.assert_array_equal(obs[a]["action_mask"], infos[a]["action_mask"])
+        obs, _, _, _, infos = env.step({a: 0 for a in env.agents})
+    assert env.unwrapped.episode_stats()["decision_epochs"] > 0
+
+
 def test_policy_mapping():
     assert policy_ids(3) == ["uav_0", "uav_1", "uav_2"] and policy_ids(3, shared=True) == ["uav"]
     assert policy_mapping_fn()("uav_1", None) == "uav_1"
