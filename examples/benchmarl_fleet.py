@@ -1,6 +1,6 @@
 """Train MAPPO and IPPO (BenchMARL) on uavbench/fleet-k2-v0 for a short budget, then rank them with uavbench.
 
-    python examples/benchmarl_fleet.py                          # both, 20,000 frames each, a few minutes
+    python examples/benchmarl_fleet.py                          # both, 20,000 frames each: 8 min each here
     python examples/benchmarl_fleet.py --algorithms mappo --frames 4000
 
 Each policy is trained on train task 0 of the fleet variant (K = 2, after its disaster), saved to

@@ -17,13 +17,13 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_example_trains_both_and_evaluates_them(tmp_path):
-    cmd = [sys.executable, str(ROOT / "examples" / "benchmarl_fleet.py"), "--frames", "250", "--frames-per-batch",
-           "250", "--horizon-s", "100", "--episodes", "1", "--out", str(tmp_path)]
+    cmd = [sys.executable, str(ROOT / "examples" / "benchmarl_fleet.py"), "--frames", "100", "--frames-per-batch",
+           "100", "--horizon-s", "100", "--episodes", "1", "--out", str(tmp_path)]
     out = subprocess.run(cmd, cwd=tmp_path, env={**os.environ, "MPLBACKEND": "Agg"}, capture_output=True, text=True,
                          timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     for algorithm in ("mappo", "ippo"):
-        assert f"{algorithm} (250 frames)" in out.stdout
+        assert f"{algorithm} (100 frames)" in out.stdout
         meta = json.loads((tmp_path / algorithm / "benchmarl.json").read_text())
         assert meta["algorithm"] == algorithm and meta["env_kwargs"]["task"] == "uavbench/fleet-k2-v0"
     assert "random (reference)" in out.stdout

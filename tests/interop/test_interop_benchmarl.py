@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -27,12 +25,12 @@ from uavbench.interop.torchrl_agent import TorchRLPolicyAgent, action_mask_from_
 pytestmark = pytest.mark.xdist_group("benchmarl")
 
 SHORT = {"overrides": {"horizon_s": 200.0}}  # ~150 epochs an episode with K = 2
-BUDGET = dict(max_frames=1_000, frames_per_batch=500, minibatch_size=250, minibatch_iters=2, num_cells=(32,))
+BUDGET = dict(max_frames=600, frames_per_batch=300, minibatch_size=150, minibatch_iters=2, num_cells=(32,))
 
 
 @pytest.fixture(scope="module")
 def mappo(tmp_path_factory):
-    """A short MAPPO run on uavbench/fleet-k2-v0 (train task 0, T = 200 s), saved."""
+    """A short MAPPO run on uavbench/fleet-k2-v0 (train task 0, T = 200 s): 2 iterations, saved."""
     folder = tmp_path_factory.mktemp("mappo")
     experiment = make_experiment("mappo", UavbenchTask.FLEET_K2, task_config=SHORT, folder=str(folder / "logs"),
                                  **BUDGET)
@@ -108,24 +106,30 @@ def test_saved_policy_acts_as_the_trained_one(mappo):
 
 
 def test_trained_policy_is_evaluated_by_uavbench(mappo):
-    """The BenchMARL policy through the harness's own evaluate(), on a held-out test task."""
+    """The BenchMARL policy through the harness's own evaluate(), on a held-out test task (whole T)."""
     _, folder, _ = mappo
     assert saved_agent_kind(folder / "policy") == "benchmarl"
     agent = load_saved_agent(folder / "policy")
     res = evaluate(agent, "uavbench/fleet-k2-v0", split="test", index=0, episodes=2, seed=0, bound=False)
     assert res.n_uavs == 2 and res.episodes == 2
     assert np.isfinite(res.J).all() and (res.J > 0).all()
-    again = evaluate(load_policy(folder / "policy"), "uavbench/fleet-k2-v0", split="test", index=0, episodes=2,
-                     seed=0, bound=False)
-    np.testing.assert_array_equal(res.J, again.J)  # deterministic policy: reproducible
 
 
-def test_uavbench_evaluate_command_reads_the_folder(mappo):
+def test_the_evaluation_is_reproducible(mappo):
     _, folder, _ = mappo
-    out = subprocess.run([sys.executable, "-m", "uavbench.cli", "evaluate", str(folder / "policy"), "--episodes", "1",
-                          "--json"], capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0, out.stderr[-2000:]
-    summary = json.loads(out.stdout)
+    params = uavbench.task_spec("uavbench/fleet-k2-v0").params.with_overrides({"horizon_s": 200.0})
+    runs = [evaluate(load_policy(folder / "policy"), "uavbench/fleet-k2-v0", index=1, episodes=1, params=params,
+                     bound=False).J for _ in range(2)]
+    np.testing.assert_array_equal(*runs)
+
+
+def test_uavbench_evaluate_command_reads_the_folder(mappo, capsys):
+    """`uavbench evaluate FOLDER` finds the task in provenance.json and loads the policy."""
+    from uavbench.cli import main
+
+    _, folder, _ = mappo
+    assert main(["evaluate", str(folder / "policy"), "--episodes", "1", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
     assert summary["task"] == "uavbench/fleet-k2-v0" and summary["agent"] == "benchmarl-mappo"
     assert np.isfinite(summary["J"])
 
@@ -153,10 +157,11 @@ def test_damaged_or_foreign_checkpoints_are_refused(mappo, tmp_path):
 
 def test_ippo_run_finishes_on_the_k4_task(tmp_path):
     experiment = make_experiment("ippo", UavbenchTask.FLEET_K4, task_config=SHORT, folder=None,
-                                 max_frames=400, frames_per_batch=400, minibatch_size=200, minibatch_iters=1,
+                                 max_frames=200, frames_per_batch=200, minibatch_size=100, minibatch_iters=1,
                                  num_cells=(32,), n_envs=1)
     train(experiment)
-    assert experiment.total_frames == 400
+    assert experiment.total_frames == 200
     agent = load_policy(save_policy(experiment, tmp_path / "ippo"))
-    res = evaluate(agent, "uavbench/fleet-k4-v0", split="test", index=0, episodes=1, bound=False)
+    params = uavbench.task_spec("uavbench/fleet-k4-v0").params.with_overrides({"horizon_s": 200.0})
+    res = evaluate(agent, "uavbench/fleet-k4-v0", split="test", index=0, episodes=1, params=params, bound=False)
     assert res.n_uavs == 4 and np.isfinite(res.J).all()

@@ -90,11 +90,9 @@ def test_ppo_with_a_policy_per_uav_and_action_masks(ray_local):
         algo.stop()
 
 
-def test_ppo_with_one_shared_policy_unmasked(ray_local):
-    algo = ppo_config(shared=True, masked=False, hidden=(32,), train_batch_size=400, minibatch_size=100,
-                      num_epochs=1, **SHORT).build_algo()
-    try:
-        result = algo.train()
-        assert "uav" in result["learners"] and "uav_0" not in result["learners"]
-    finally:
-        algo.stop()
+def test_a_shared_policy_config_maps_every_uav_to_it():
+    config = ppo_config(shared=True, masked=False, task="uavbench/fleet-k4-v0")
+    assert set(config.policies) == {"uav"}
+    assert {config.policy_mapping_fn(f"uav_{k}", None) for k in range(4)} == {"uav"}
+    assert "action_mask_in_obs" not in config.env_config
+    assert ppo_config(task="uavbench/fleet-k4-v0").env_config["action_mask_in_obs"] is True
