@@ -6,18 +6,18 @@
 Each policy is trained on train task 0 of the fleet variant (K = 2, after its disaster), saved to
 `OUT/<algorithm>/` (`benchmarl.json` + `weights.pt`, no pickle) and evaluated on held-out test task
 0 through `uavbench.agents.evaluate`, next to the random and greedy references. A saved policy is
-a uavbench `Agent`: `uavbench evaluate OUT/mappo` scores it, and
+a uavbench `Agent`: `uavbench evaluate OUT/mappo` scores it. For the leaderboard, the protocol
+trains the agent itself, within the tier's budget, in a sandbox that sees only the agent's file:
 
-    UAVBENCH_BENCHMARL_POLICY=runs/benchmarl/mappo uavbench submit examples/benchmarl_fleet.py:BenchMARLPolicy \\
-        --name benchmarl-mappo --tier smoke --tasks uavbench/fleet-k2-v0
+    uavbench submit examples/benchmarl_fleet.py:BenchMARLPolicy --name benchmarl-mappo --tier smoke \\
+        --tasks uavbench/fleet-k2-v0
 
-puts it on the leaderboard beside the references (`BenchMARLPolicy` below loads it).
+(`BenchMARLPolicy` below runs MAPPO in the protocol's `pretrain`.)
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
 
 import numpy as np
@@ -29,18 +29,41 @@ TASK = "uavbench/fleet-k2-v0"
 
 
 class BenchMARLPolicy(Agent):
-    """The policy this script saved, for `uavbench submit`: the folder in $UAVBENCH_BENCHMARL_POLICY
-    (default runs/benchmarl/mappo, relative to the repository)."""
+    """BenchMARL's MAPPO as a leaderboard submission (`uavbench submit examples/benchmarl_fleet.py:BenchMARLPolicy`).
+
+    Without a saved policy it trains in `pretrain`, within the tier's budget, on the first train
+    task it is given (every frame costs at most K decisions, so it takes budget // K frames); with
+    `folder=` (a folder this script saved) it loads that policy and `pretrain` does nothing.
+    """
 
     name = "benchmarl-mappo"
 
-    def __init__(self, folder: str | None = None) -> None:
+    def __init__(self, folder: str | None = None, algorithm: str = "mappo") -> None:
         from uavbench.interop.benchmarl_task import load_policy
 
-        default = Path(__file__).resolve().parent.parent / DEFAULT_OUT / "mappo"
-        self._policy = load_policy(folder or os.environ.get("UAVBENCH_BENCHMARL_POLICY") or default)
+        self.algorithm = algorithm
+        self._policy = load_policy(folder) if folder else None
+
+    def pretrain(self, train_tasks, env_factory=None, budget_steps: int = 0):
+        from uavbench.interop.benchmarl_task import UavbenchTask, make_experiment, train
+
+        if self._policy is not None or budget_steps <= 0 or not train_tasks:
+            return None
+        from uavbench.interop.torchrl_agent import TorchRLPolicyAgent
+
+        task = train_tasks[0]
+        member = UavbenchTask.FLEET_K4 if task.n_uavs == 4 else UavbenchTask.FLEET_K2  # a name; the config rules
+        batch = max(budget_steps // task.n_uavs // 2, 1)
+        experiment = make_experiment(self.algorithm, member, max_frames=2 * batch, frames_per_batch=batch, n_envs=1,
+                                     minibatch_size=max(batch // 2, 1),
+                                     task_config={"task": task.task_id, "split": task.split, "index": task.index})
+        train(experiment)
+        self._policy = TorchRLPolicyAgent(experiment.policy)
+        return {"frames": int(experiment.total_frames)}
 
     def act(self, obs: np.ndarray, context: AgentContext) -> np.ndarray:
+        if self._policy is None:
+            raise RuntimeError("BenchMARLPolicy has no policy: give folder= or let the harness call pretrain")
         return self._policy.act(obs, context)
 
 

@@ -29,8 +29,8 @@ def test_example_trains_both_and_evaluates_them(tmp_path):
     assert "random (reference)" in out.stdout
 
 
-def test_example_agent_class_loads_a_saved_policy(tmp_path, monkeypatch):
-    """`BenchMARLPolicy`, what `uavbench submit` instantiates, is the saved policy."""
+def test_example_agent_class_loads_a_saved_policy(tmp_path):
+    """`BenchMARLPolicy`, what `uavbench submit` instantiates, with folder= is the saved policy."""
     import numpy as np
 
     from uavbench.agents import evaluate
@@ -41,8 +41,21 @@ def test_example_agent_class_loads_a_saved_policy(tmp_path, monkeypatch):
                                  max_frames=100, frames_per_batch=100, minibatch_size=100, minibatch_iters=1, n_envs=1)
     train(experiment)
     save_policy(experiment, tmp_path / "mappo")
-    monkeypatch.setenv("UAVBENCH_BENCHMARL_POLICY", str(tmp_path / "mappo"))
     factory = load_agent(f"{ROOT / 'examples' / 'benchmarl_fleet.py'}:BenchMARLPolicy")
-    agent = factory.factory()
+    agent = factory.factory(folder=str(tmp_path / "mappo"))
+    assert agent.pretrain([], None, 1_000) is None  # a loaded policy does not train again
     res = evaluate(agent, "uavbench/fleet-k2-v0", index=0, episodes=1, bound=False)
     assert np.isfinite(res.J).all()
+
+
+def test_example_agent_class_trains_in_pretrain_within_the_budget():
+    """Without a saved policy it runs MAPPO in `pretrain` on the first train task: budget // K frames at most."""
+    import uavbench
+    from uavbench.bench.loading import load_agent
+
+    task = uavbench.make_task("uavbench/fleet-k2-v0", split="train", index=0)
+    agent = load_agent(f"{ROOT / 'examples' / 'benchmarl_fleet.py'}:BenchMARLPolicy").factory()
+    with pytest.raises(RuntimeError, match="no policy"):
+        agent.act(None, None)
+    history = agent.pretrain([task], None, 400)
+    assert 0 < history["frames"] <= 400 // 2
