@@ -16,9 +16,13 @@ or, with `shared=True`, all map to one, `"uav"`.
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from ._deps import require
+
+if TYPE_CHECKING:
+    from ray.rllib.algorithms.ppo import PPOConfig
+    from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 
 __all__ = ["ENV_NAME", "make_rllib_env", "register_env", "policy_ids", "policy_mapping_fn", "ppo_config"]
 
@@ -27,7 +31,7 @@ ENV_NAME = "uavbench_parallel"
 SHARED_POLICY = "uav"
 
 
-def make_rllib_env(env_config: dict[str, Any] | None = None):
+def make_rllib_env(env_config: dict[str, Any] | None = None) -> "ParallelPettingZooEnv":
     """RLlib's `ParallelPettingZooEnv` of `uavbench.parallel_env(**env_config)`.
 
     `env_config["action_mask_in_obs"] = True` wraps the env in `MaskInObservation` first.
@@ -76,9 +80,9 @@ def policy_mapping_fn(shared: bool = False) -> Callable[..., str]:
     return lambda agent_id, episode=None, **kwargs: str(agent_id)
 
 
-def ppo_config(*, shared: bool = False, masked: bool = True, hidden: tuple[int, ...] = (64, 64), train_batch_size: int = 4_000,
-               minibatch_size: int = 500, num_epochs: int = 2, lr: float = 3e-4, seed: int = 0,
-               **env_config: Any):
+def ppo_config(*, shared: bool = False, masked: bool = True, hidden: tuple[int, ...] = (64, 64),
+               train_batch_size: int = 4_000, minibatch_size: int = 500, num_epochs: int = 2, lr: float = 3e-4,
+               seed: int = 0, **env_config: Any) -> "PPOConfig":
     """An RLlib `PPOConfig` on `uavbench.parallel_env(**env_config)`, local sampling and learning.
 
     `train_batch_size` counts agent steps of all UAVs together; one env runner (the driver) and

@@ -13,9 +13,12 @@ and one group `"uav"` of the K UAVs. TorchRL reads the action mask from the info
 from __future__ import annotations
 
 import warnings
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ._deps import require
+
+if TYPE_CHECKING:
+    from torchrl.envs import PettingZooWrapper
 
 __all__ = ["make_torchrl_env", "GROUP"]
 
@@ -23,7 +26,7 @@ __all__ = ["make_torchrl_env", "GROUP"]
 GROUP = "uav"
 
 
-def make_torchrl_env(*, seed: int | None = 0, device: str = "cpu", **env_kwargs: Any):
+def make_torchrl_env(*, seed: int | None = 0, device: str = "cpu", **env_kwargs: Any) -> "PettingZooWrapper":
     """A TorchRL `PettingZooWrapper` of `uavbench.parallel_env(**env_kwargs, flat_info=True)`.
 
     `seed` seeds the action and observation spaces (the dynamics are deterministic); the agents
