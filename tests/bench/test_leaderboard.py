@@ -297,3 +297,14 @@ def test_a_family_added_later_gets_its_axis_plot_and_section(tmp_path):
     with pytest.raises(ValueError, match="no axis"):
         plot_along_axis(build_boards(paper_records())["paper"][0], tmp_path / "x.png")
     assert plot_along_axis(board, tmp_path / "y.png").exists()
+
+
+def test_plots_find_the_records_of_rows_with_a_training_note():
+    """A row's label carries † for an agent with a training note; its records must still be plotted."""
+    from uavbench.bench.plots import _group_records, _row_key
+
+    records = [dict(r, training_note="imitation start") if r["agent"] == "learner" else r for r in paper_records()]
+    board = build_boards(records)["paper"][0]
+    learner = next(row for row in board.rows if row.agent == "learner")
+    assert learner.label.endswith("†")
+    assert len(_group_records(board)[_row_key(learner)]) == 4  # its ok runs (one failed)

@@ -59,8 +59,13 @@ def _label(row: "AgentRow") -> str:
     return row.label + (" [P]" if row.privileged else "")
 
 
+def _row_key(row: "AgentRow") -> str:
+    """The key of a row's records: its agent, or "<name> (submission)" (not its label, which may carry †)."""
+    return f"{row.agent} (submission)" if row.submission else row.agent
+
+
 def _group_records(board: "Board") -> dict[str, list[Mapping[str, Any]]]:
-    """The ok records of each row of the board, by row label."""
+    """The ok records of each row of the board, by `_row_key`."""
     out: dict[str, list[Mapping[str, Any]]] = defaultdict(list)
     for rec in board.records:
         if rec.get("status") != "ok":
@@ -134,7 +139,7 @@ def plot_adaptation(board: "Board", path: str | Path) -> Path:
     by_label = _group_records(board)
     drawn, moving, flat = 0, [], []
     for i, row in enumerate(board.rows):
-        got = _curves(by_label.get(row.label, []))
+        got = _curves(by_label.get(_row_key(row), []))
         if got is None:
             continue
         grid, table = got
@@ -211,7 +216,7 @@ def plot_along_axis(board: "Board", path: str | Path, axis: Any = None) -> Path:
     bound: dict[float, list[float]] = defaultdict(list)
     for i, row in enumerate(board.rows):
         per_x: dict[float, list[Mapping[str, Any]]] = defaultdict(list)
-        for rec in by_label.get(row.label, []):
+        for rec in by_label.get(_row_key(row), []):
             if (x := axis.value(str(rec.get("task_id")))) is not None:
                 per_x[x].append(rec)
                 if (rec.get("metrics") or {}).get("J_bound") is not None:
