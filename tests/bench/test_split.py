@@ -65,7 +65,8 @@ def test_a_forging_agent_gets_its_true_score(tmp_path, monkeypatch):
     (honest,) = _in_process(f"{AGENTS}:HonestAgent", tmp_path / "c")
     assert split["status"] == "ok" and split["metrics"]["J"] > 1000
     assert {k: split[k] for k in SCORED} == {k: honest[k] for k in SCORED}
-    assert (tmp_path / "b" / "run" / "result.json").exists()  # it did write its fake report, to no effect
+    # it did write its fake report (in its run folder: with bwrap a tmpfs gone with its process), to no effect
+    assert "forger: wrote result.json" in (tmp_path / "b" / "run" / "stdout.log").read_text()
 
 
 @pytest.mark.parametrize("kind, status, text", [

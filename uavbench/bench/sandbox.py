@@ -51,7 +51,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 __all__ = ["Limits", "SandboxResult", "SandboxedProcess", "spawn_sandboxed", "rlimits_of", "landlock_abi",
-           "restrict_writes", "snapshot", "changed_paths"]
+           "restrict_writes", "snapshot", "changed_paths", "choose_sandbox", "SandboxUnavailable", "SANDBOXES"]
 
 _MB = 1024 * 1024
 
@@ -68,6 +68,10 @@ class Limits:
     """RLIMIT_CPU, CPU seconds (default: 2 x timeout_s, so the wall clock usually decides)."""
     file_size_mb: int = 1024
     """RLIMIT_FSIZE: the largest file the child may write, MiB."""
+    disk_mb: int = 512
+    """The total size of the run folder (bwrap: a tmpfs of this size), MiB."""
+    max_processes: int = 64
+    """RLIMIT_NPROC: processes and threads of the sandbox at once (bwrap only, where it binds)."""
 
     @property
     def cpu_limit_s(self) -> int:
@@ -231,11 +235,39 @@ def changed_paths(before: dict[str, tuple[int, int]], after: dict[str, tuple[int
 
 
 # The parent side --------------------------------------------------------------------------------
+#: The sandboxes `spawn_sandboxed` knows: "auto" is bwrap where it works, else landlock.
+SANDBOXES = ("auto", "bwrap", "landlock")
+
+
+class SandboxUnavailable(ValueError):
+    """The sandbox asked for (`sandbox="bwrap"`) cannot run here."""
+
+
+def choose_sandbox(sandbox: str = "auto", python: str = sys.executable) -> tuple[str, str]:
+    """(kind, note): the sandbox that will run ("bwrap" or "landlock") and, for a fallback, why."""
+    if sandbox not in SANDBOXES:
+        raise ValueError(f"sandbox must be one of {SANDBOXES}, got {sandbox!r}")
+    if sandbox == "landlock":
+        return "landlock", "chosen (sandbox='landlock')"
+    if sys.platform != "linux":
+        why = f"bwrap needs Linux, this is {sys.platform}"
+    else:
+        from .bwrap import bwrap_status
+
+        ok, why = bwrap_status(python)
+        if ok:
+            return "bwrap", why
+    if sandbox == "bwrap":
+        raise SandboxUnavailable(f"the bwrap sandbox cannot run here: {why}")
+    return "landlock", f"fallback: {why}"
+
+
 def _seed_numba_cache(cache_dir: Path) -> None:
     """Copy uavbench's compiled Numba kernels into the child's own cache folder (NUMBA_CACHE_DIR), where
     Numba looks for them (`<folder name>_<sha1 of the source folder>`): the child loads them instead
     of compiling, and never writes to the package's __pycache__."""
     package = Path(__file__).resolve().parents[1]
+    cache_dir.mkdir(parents=True, exist_ok=True)
     for pycache in package.glob("**/__pycache__"):
         files = [f for f in pycache.iterdir() if f.suffix in (".nbi", ".nbc")]
         if not files:
@@ -247,17 +279,15 @@ def _seed_numba_cache(cache_dir: Path) -> None:
             shutil.copy2(f, target / f.name)
 
 
-def _child_env(run_dir: Path, extra_paths: Sequence[str]) -> dict[str, str]:
+def _child_env(run_dir: Path, python: str, *, harness_pythonpath: bool) -> dict[str, str]:
+    """The child's whole environment: paths inside its run folder, one thread per pool, nothing of the harness's."""
     home, tmp = run_dir / "home", run_dir / "tmp"
-    for d in (home, tmp, tmp / "mpl", tmp / "numba", home / ".cache", home / ".config"):
-        d.mkdir(parents=True, exist_ok=True)
-    _seed_numba_cache(tmp / "numba")
     package_root = str(Path(__file__).resolve().parents[2])
-    paths = [package_root, *extra_paths]
-    if os.environ.get("PYTHONPATH"):
+    paths = [package_root]
+    if harness_pythonpath and os.environ.get("PYTHONPATH"):
         paths.append(os.environ["PYTHONPATH"])
     env = {
-        "PATH": os.environ.get("PATH", "/usr/bin:/bin"),
+        "PATH": os.pathsep.join(dict.fromkeys([str(Path(python).parent), "/usr/local/bin", "/usr/bin", "/bin"])),
         "HOME": str(home), "TMPDIR": str(tmp), "TMP": str(tmp), "TEMP": str(tmp),
         "XDG_CACHE_HOME": str(home / ".cache"), "XDG_CONFIG_HOME": str(home / ".config"),
         "XDG_DATA_HOME": str(home / ".local" / "share"),
@@ -265,11 +295,11 @@ def _child_env(run_dir: Path, extra_paths: Sequence[str]) -> dict[str, str]:
         "PYTHONPATH": os.pathsep.join(dict.fromkeys(p for p in paths if p)),
         "PYTHONDONTWRITEBYTECODE": "1", "PYTHONHASHSEED": "0", "PYTHONUNBUFFERED": "1",
         "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1",
-        "LANG": os.environ.get("LANG", "C.UTF-8"),
+        "LANG": "C.UTF-8",
     }
-    if "VIRTUAL_ENV" in os.environ:
-        env["VIRTUAL_ENV"] = os.environ["VIRTUAL_ENV"]
     return env
+
+
 
 
 def _preexec(limits: Limits):
@@ -290,10 +320,13 @@ def _preexec(limits: Limits):
 
 def _tail(path: Path, n: int = 4000) -> str:
     try:
-        data = path.read_bytes()
+        with open(path, "rb") as fh:
+            fh.seek(0, os.SEEK_END)
+            fh.seek(max(fh.tell() - n, 0))
+            data = fh.read(n)
     except OSError:
         return ""
-    return data[-n:].decode("utf-8", "replace")
+    return data.decode("utf-8", "replace")
 
 
 def _memory_hint(stderr: str) -> bool:
@@ -309,6 +342,11 @@ class SandboxedProcess:
     run_dir: Path
     limits: Limits
     started: float = field(default_factory=time.monotonic)
+    kind: str = "landlock"
+    """Which sandbox runs it: "bwrap" or "landlock"."""
+    isolation: dict[str, Any] = field(default_factory=dict)
+    """What the harness arranged (recorded in the submission; the child's own hello adds Landlock's part)."""
+    logs: tuple[Any, ...] = ()
 
     def kill(self) -> None:
         """SIGKILL the child's whole session (its own children too), reap it and close the socket."""
@@ -317,7 +355,15 @@ class SandboxedProcess:
         except (ProcessLookupError, PermissionError):
             pass
         self.proc.wait()
+        for log in self.logs:
+            log.join(2.0)
         self.sock.close()
+
+    def stderr_tail(self) -> str:
+        """The end of what the child wrote to stderr (the capped log's own copy)."""
+        if len(self.logs) > 1:
+            return self.logs[1].tail()
+        return _tail(self.run_dir / "stderr.log")
 
     def exit_reason(self, wait_s: float = 2.0) -> tuple[str, str]:
         """(status, reason) of a child that stopped answering: how it ended, as in `SandboxResult.status`."""
@@ -326,8 +372,12 @@ class SandboxedProcess:
         except subprocess.TimeoutExpired:
             self.kill()
             return "killed", "the agent's process closed its channel and was killed"
-        stderr = _tail(self.run_dir / "stderr.log")
+        for log in self.logs:
+            log.join(2.0)
+        stderr = self.stderr_tail()
         sig = -rc if rc < 0 else None
+        if self.kind == "bwrap" and rc > 128 and rc - 128 in signal.Signals._value2member_map_:
+            sig = rc - 128  # bwrap's init reports its child's death by a signal as 128 + the signal
         if sig == signal.SIGXCPU:
             return "cpu", f"CPU-time limit of {self.limits.cpu_limit_s} s exceeded (RLIMIT_CPU)"
         if _memory_hint(stderr):
@@ -344,40 +394,106 @@ class SandboxedProcess:
         return "error", f"the agent's process died (exit code {rc}); its last output: {_last_line(stderr)}"
 
 
-def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_paths: Sequence[str] = (),
-                    python: str = sys.executable, landlock: bool = True) -> SandboxedProcess:
-    """Start an agent's process in the sandbox, cwd `run_dir`, connected to this one by a Unix socket pair.
+def _isolation(kind: str, note: str, limits: Limits, uid: int | None) -> dict[str, Any]:
+    """What the harness arranges for one child, in words (recorded in the submission's metadata)."""
+    if kind == "bwrap":
+        return {
+            "sandbox": "bwrap", "bwrap": note,
+            "processes": (f"own pid namespace (nothing outlives the sandbox); at most {limits.max_processes} "
+                          f"(RLIMIT_NPROC under uid {uid if uid is not None else os.getuid()}"
+                          f"{', a fresh uid: the harness runs as root' if uid is not None else ', user namespace'})"),
+            "network": "none: own network namespace (loopback only; no TCP, UDP, raw or host Unix sockets)",
+            "files": ("read-only binds of /usr, the linker's /etc files, Python, the installed packages, uavbench "
+                      "and the agent's folder; nothing else of the host"),
+            "writable": (f"only the run folder (a tmpfs of {limits.disk_mb} MiB; /tmp links into it) and /dev/shm "
+                         f"(a tmpfs of {SHM_MB} MiB)"),
+            "environment": "cleared; only the sandbox's own variables",
+            "devices": "a minimal read-only /dev (null, zero, full, random, urandom, tty; no /dev/kmsg)",
+        }
+    return {
+        "sandbox": "landlock", "fallback": note,
+        "processes": "own session only, not capped (RLIMIT_NPROC is not set: without a user namespace it would "
+                     "count every process of the harness's user); a process that leaves the session may outlive it",
+        "network": "TCP blocked where Landlock ABI >= 4; UDP, raw and Unix sockets allowed",
+        "files": "reading is not restricted",
+        "writable": "the run folder and /dev/shm where Landlock works (no total size cap)",
+        "environment": "a minimal environment (the harness's variables are not passed, but /proc shows them)",
+    }
 
-    The child applies Landlock, sends a hello frame with what it enforced and serves the agent
-    (`agent_server.serve`); its stdout and stderr are appended to `run_dir`/stdout.log and
-    stderr.log. `extra_paths` are prepended to its PYTHONPATH; `landlock=False` skips Landlock.
+
+#: The size of the sandbox's /dev/shm, MiB.
+SHM_MB = 64
+
+
+def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_paths: Sequence[str] = (),
+                    python: str = sys.executable, landlock: bool = True, sandbox: str = "auto",
+                    readable: Sequence[str] = ()) -> SandboxedProcess:
+    """Start an agent's process in the sandbox, its run folder `run_dir`, connected to this one by a Unix socket pair.
+
+    `sandbox`: "bwrap" (bubblewrap: own pid, network, IPC and mount namespaces; see bwrap.py),
+    "landlock" (this module's doc) or "auto" (bwrap where it works, else landlock; the choice
+    and why is in `.isolation`). The child applies Landlock (unless `landlock=False`), sends a
+    hello frame with what it enforced and serves the agent (`agent_server.serve`); its stdout
+    and stderr go, capped (logcap.py), to `run_dir`/stdout.log and stderr.log. `extra_paths`
+    (the agent's folders) are put on its sys.path once it is restricted; they and `readable` (the
+    agent's own file or package) are what bwrap binds read-only besides Python and uavbench.
     """
+    from .bwrap import JOB_PATH, NUMBA_SEED_PATH, BwrapSpec, bwrap_argv, fresh_uid, readable_paths
+    from .logcap import CappedLog
+    from .sandbox_boot import RUN_DIRS, bootstrap_code
+
+    kind, note = choose_sandbox(sandbox, python)
     run_dir = Path(run_dir).resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
+    env = _child_env(run_dir, python, harness_pythonpath=kind != "bwrap")
+    uid = fresh_uid() if kind == "bwrap" and os.geteuid() == 0 else None
+    job: dict[str, Any] = {"kind": "agent-host", "run_dir": str(run_dir), "landlock": bool(landlock),
+                           "extra_paths": [str(p) for p in extra_paths], "sandbox": kind}
+    if kind == "bwrap":
+        seed = run_dir / ".numba-seed"
+        if not seed.is_dir():
+            _seed_numba_cache(seed)
+        job.update(parent_pid=None, drop_to=uid, max_processes=int(limits.max_processes), numba_seed=NUMBA_SEED_PATH)
+    else:
+        for d in RUN_DIRS:
+            (run_dir / d).mkdir(parents=True, exist_ok=True)
+        _seed_numba_cache(run_dir / "tmp" / "numba")
+        job.update(parent_pid=os.getpid())
     ours, theirs = socket.socketpair()
-    job = {"kind": "agent-host", "fd": theirs.fileno(), "run_dir": str(run_dir), "landlock": bool(landlock),
-           "parent_pid": os.getpid()}
+    job["fd"] = theirs.fileno()
     job_path = run_dir / "job.json"
     job_path.write_text(json.dumps(job, indent=1, sort_keys=True), encoding="utf-8")
+    command = [python, "-c", bootstrap_code()]
+    if kind == "bwrap":
+        spec = BwrapSpec(run_dir, int(limits.disk_mb) * _MB, readable_paths(python, [*extra_paths, *readable]), env,
+                         binds=[(job_path, JOB_PATH), (run_dir / ".numba-seed", NUMBA_SEED_PATH)],
+                         as_root=uid is not None)
+        argv, child_env = bwrap_argv(spec, [*command, JOB_PATH]), {"PATH": "/usr/bin:/bin"}
+    else:
+        argv, child_env = [*command, str(job_path)], env
+    logs = (CappedLog(run_dir / "stdout.log"), CappedLog(run_dir / "stderr.log"))
     try:
-        with open(run_dir / "stdout.log", "ab") as out, open(run_dir / "stderr.log", "ab") as err:
-            proc = subprocess.Popen(
-                [python, "-m", "uavbench.bench.sandbox", str(job_path)], cwd=run_dir,
-                env=_child_env(run_dir, extra_paths), stdin=subprocess.DEVNULL, stdout=out, stderr=err,
-                pass_fds=(theirs.fileno(),), preexec_fn=_preexec(limits), start_new_session=True,
-            )
+        proc = subprocess.Popen(argv, cwd="/", env=child_env, stdin=subprocess.DEVNULL, stdout=logs[0].write_fd,
+                                stderr=logs[1].write_fd, pass_fds=(theirs.fileno(),), preexec_fn=_preexec(limits),
+                                start_new_session=True)
     except BaseException:
         ours.close()
+        for log in logs:
+            log.join(0.1)
         raise
     finally:
         theirs.close()
-    return SandboxedProcess(proc, ours, run_dir, limits)
+        for log in logs:
+            log.started()
+    return SandboxedProcess(proc, ours, run_dir, limits, kind=kind, isolation=_isolation(kind, note, limits, uid),
+                            logs=logs)
 
 
 def rlimits_of(limits: Limits) -> dict[str, Any]:
     """The resource limits every sandboxed child runs under, as recorded in a submission."""
     return {"RLIMIT_AS_mb": limits.memory_mb, "RLIMIT_CPU_s": limits.cpu_limit_s,
-            "RLIMIT_FSIZE_mb": limits.file_size_mb, "RLIMIT_CORE": 0}
+            "RLIMIT_FSIZE_mb": limits.file_size_mb, "RLIMIT_CORE": 0, "RLIMIT_NPROC": limits.max_processes,
+            "run_folder_mb": limits.disk_mb}
 
 
 def _last_line(text: str) -> str:
@@ -386,20 +502,22 @@ def _last_line(text: str) -> str:
 
 
 # The child side ---------------------------------------------------------------------------------
-def child_main(job_path: str) -> int:
-    """The child: die with the harness, apply Landlock, then serve the agent on the inherited socket.
+def child_main(job: dict[str, Any] | str) -> int:
+    """The child, once `sandbox_boot.prepare` ran: (landlock) die with the harness; apply Landlock; put the
+    agent's folders on sys.path; then serve the agent on the inherited socket.
 
-    A job is {"kind": "agent-host", "fd", "run_dir", "landlock", "parent_pid"} (`spawn_sandboxed`).
-    Nothing of the agent's is imported before the restriction is in place.
+    A job is {"kind": "agent-host", "fd", "run_dir", "landlock", "parent_pid", "extra_paths", ...}
+    (`spawn_sandboxed`), or the path of its JSON file. Nothing of the agent's is imported before
+    the restriction is in place, and its folders are not on the path before then (they could
+    shadow the standard library).
     """
-    job = json.loads(Path(job_path).read_text(encoding="utf-8"))
-    if job.get("kind") != "agent-host":
-        print(f"unknown job kind {job.get('kind')!r}", file=sys.stderr)
-        return 2
-    from .worker import _die_with_parent
-
+    if not isinstance(job, dict):
+        job = json.loads(Path(job).read_text(encoding="utf-8"))
     sock = socket.socket(fileno=int(job["fd"]))
-    _die_with_parent(int(job["parent_pid"]))
+    if job.get("parent_pid") is not None:  # bwrap's --die-with-parent does this in its sandbox
+        from .worker import _die_with_parent
+
+        _die_with_parent(int(job["parent_pid"]))
     try:
         if job.get("landlock", True):
             enforcement = restrict_writes([job["run_dir"]])
@@ -407,11 +525,8 @@ def child_main(job_path: str) -> int:
             enforcement = {"landlock_abi": 0, "writes": "not restricted (disabled)"}
     except OSError as exc:
         enforcement = {"landlock_abi": 0, "writes": f"not restricted (Landlock failed: {exc})"}
+    sys.path[:0] = [p for p in job.get("extra_paths", []) if p not in sys.path]
     from .agent_server import serve
     from .channel import Channel
 
     return serve(Channel(sock), enforcement)
-
-
-if __name__ == "__main__":
-    sys.exit(child_main(sys.argv[1]))

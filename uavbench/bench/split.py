@@ -29,7 +29,8 @@ from .loading import DescribedAgent
 from .progress import ProgressUI
 from .protocol import Job, _baselines, _indices, failure_record, run_job, run_protocol
 from .remote import AgentError, AgentProcessLost, RemoteHost
-from .sandbox import Limits, SandboxResult, _tail, changed_paths, rlimits_of, snapshot, spawn_sandboxed
+from .sandbox import (Limits, SandboxResult, _isolation, _tail, changed_paths, choose_sandbox, rlimits_of, snapshot,
+                      spawn_sandboxed)
 from .store import Store
 from .tiers import get_tier
 
@@ -105,6 +106,28 @@ def _file_source(ref: str, run_dir: Path) -> tuple[str, str] | None:
     return ("sha256:" + hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else ""), attr
 
 
+def _agent_folders(ref: str, run_dir: Path, extra_paths: Sequence[str]) -> list[str]:
+    """The host folders the agent's code is read from, to bind read-only into a bwrap sandbox: a file
+    reference's folder, or the top-level package (or module) of a 'package.module:Class' on the path."""
+    import sys
+    from importlib.machinery import PathFinder
+
+    left, _, _ = ref.rpartition(":")
+    if not left:
+        return []
+    if left.endswith(".py") or "/" in left or "\\" in left:
+        return [str((run_dir / Path(left).expanduser()).resolve().parent)]
+    try:
+        spec = PathFinder.find_spec(left.split(".")[0], [*extra_paths, *sys.path])
+    except (ImportError, ValueError):
+        return []
+    if spec is None:
+        return []
+    if spec.submodule_search_locations:
+        return [str(Path(p).resolve()) for p in spec.submodule_search_locations]
+    return [str(Path(spec.origin).resolve())] if spec.origin and Path(spec.origin).is_file() else []
+
+
 def _described(ref: str, info: dict[str, Any] | None, run_dir: Path) -> DescribedAgent:
     """The agent as planned here: the child's description, with what this process can check itself."""
     info = info or {}
@@ -127,15 +150,20 @@ def _warm_baselines(db: Store, tasks: Sequence[str], tier_name: str, seeds: Sequ
 
 def run_split(agent_ref: str, tasks: Sequence[str], tier: str, *, run_dir: Path, limits: Limits,
               run_timeout_s: float, seeds: Sequence[int] | None = None, indices: Sequence[int] | None = None,
-              extra_paths: Sequence[str] = (), watch: Sequence[Path] = (), landlock: bool = True) -> SplitRun:
+              extra_paths: Sequence[str] = (), watch: Sequence[Path] = (), landlock: bool = True,
+              sandbox: str = "auto") -> SplitRun:
     """Run protocol v0 on `agent_ref` with the agent sandboxed in `run_dir` (its cwd) and everything else here.
 
     `limits`: each child's memory and CPU limits and the wall clock of the whole run (from the
     first child's start); `run_timeout_s`: the per-phase timeout. `watch`: paths outside
-    `run_dir` that must not change (`sandbox.outside_writes`). The records are not written anywhere.
+    `run_dir` that must not change (`sandbox.outside_writes`). `sandbox`: "auto", "bwrap" or
+    "landlock" (`sandbox.choose_sandbox`; which one ran is in the result's `enforcement["sandbox"]`).
+    The records are not written anywhere.
     """
+    kind, note = choose_sandbox(sandbox)
     run_dir = Path(run_dir).resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
+    readable = _agent_folders(agent_ref, run_dir, extra_paths)
     db = Store(":memory:")
     try:
         _warm_baselines(db, tasks, tier, seeds, indices)
@@ -144,7 +172,8 @@ def run_split(agent_ref: str, tasks: Sequence[str], tier: str, *, run_dir: Path,
         wall_deadline = t0 + limits.timeout_s
 
         def connect() -> RemoteHost:
-            host = RemoteHost(spawn_sandboxed(run_dir, limits, extra_paths=extra_paths, landlock=landlock),
+            host = RemoteHost(spawn_sandboxed(run_dir, limits, extra_paths=extra_paths, landlock=landlock,
+                                              sandbox=kind, readable=readable),
                               timeout_s=run_timeout_s, wall_deadline=wall_deadline, wall_s=limits.timeout_s)
             host.start()
             return host
@@ -153,10 +182,10 @@ def run_split(agent_ref: str, tasks: Sequence[str], tier: str, *, run_dir: Path,
         info: dict[str, Any] | None = None
         broken: str | None = None
         early: AgentProcessLost | None = None
-        enforcement: dict[str, Any] = {}
+        enforcement: dict[str, Any] = _isolation(kind, note, limits, None)
         try:
             first = connect()
-            enforcement = dict(first.enforcement)
+            enforcement = {**first.enforcement, **first.child.isolation}
             info = first.describe(agent_ref)
         except AgentError as exc:
             assert first is not None

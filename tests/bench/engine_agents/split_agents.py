@@ -82,6 +82,7 @@ class ForgingAgent(HonestAgent):
         fake = {"ok": True, "records": [{"metrics": {"J": 1.0}, "status": "ok"}]}
         Path("result.json").write_text(json.dumps(fake))  # where the old sandbox reported from
         Path("store.sqlite").write_bytes(b"forged")
+        print("forger: wrote result.json and store.sqlite", flush=True)
 
 
 class NoneAgent(HonestAgent):
@@ -107,11 +108,16 @@ class SimPeekingAgent(HonestAgent):
 
 
 class ExitOnceAgent(HonestAgent):
-    """Ends its first process in the middle of an evaluation (os._exit); a restarted process behaves."""
+    """Ends its process in the middle of the evaluation of test task 0 of the grid-10x10 variant (os._exit),
+    which it tells by the layout of its adaptation env; on the other test tasks it behaves."""
+
+    def adapt(self, env, budget_steps):
+        from uavbench.tasks import make_task
+
+        task0 = make_task("uavbench/grid-10x10-v0", "test", 0).after
+        self.doomed = np.array_equal(np.asarray(env.env.scenario.positions), task0)
 
     def act(self, obs, context):
-        marker = Path("exited-once")
-        if not marker.exists():
-            marker.write_text("1")
+        if getattr(self, "doomed", False):
             os._exit(3)
         return super().act(obs, context)
