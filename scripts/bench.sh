@@ -7,7 +7,9 @@ cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 . .venv/bin/activate
 export MPLBACKEND=Agg
-uavbench run --tier quick --store out/results.sqlite --out out "$@"
+status=0
+uavbench run --tier quick --store out/results.sqlite --out out "$@" || status=$?  # 1: some runs failed (listed last)
 for agent in tour greedy-max-aoi; do
   uavbench render "$agent" --task uavbench/paper-v0 --out out/render
 done
+exit "$status"

@@ -142,9 +142,15 @@ def _run(args: argparse.Namespace) -> int:
     from .bench import get_tier, run_protocol, summarize
     from .bench.progress import write_curves
 
+    from .bench.loading import check_agent_refs
+    from .tasks import task_spec
+
     tier = get_tier(args.tier)
     tasks = _task_ids(args)
+    for task_id in tasks:
+        task_spec(task_id)  # an unknown id: refused before anything runs, with close matches
     agents = args.agents or list_agents()
+    check_agent_refs(agents)  # likewise: nothing is written to the store or the leaderboard
     records = run_protocol(agents, tasks, tier.name, seeds=args.seeds, store=args.store, executor=args.executor,
                            workers=args.workers, timeout_s=args.timeout, memory_mb=args.memory_mb,
                            progress=not args.no_progress, indices=args.indices, address=args.address,
@@ -175,9 +181,6 @@ def _run(args: argparse.Namespace) -> int:
               f"  All CIs: {out / 'summary.json'}")
         for agent, note in notes.items():
             print(f"† {agent}: {note}")
-        bad = [r for r in records if r.status != "ok"]
-        for r in bad:
-            print(f"{r.status}: {r.agent} {r.task_id} test[{r.index}] seed {r.seed}: {r.reason}")
         tb = curves["tensorboard"]
         print(f"store: {args.store}   curves: {curves['csv']}"
               + (f"   tensorboard: {tb}" if tb else " (tensorboard is not installed: CSV only)"))
@@ -190,7 +193,14 @@ def _run(args: argparse.Namespace) -> int:
         written = render(records, out_dir=out / "leaderboards")
         if written and not args.json:
             print(f"leaderboards: {out / 'leaderboards'} ({len(written)} files)")
-    if args.strict and any(r.status != "ok" for r in records):
+    bad = [r for r in records if r.status != "ok"]
+    if bad and not args.json:  # last, where they are seen
+        print(f"{len(bad)} of {len(records)} run(s) did not end ok:")
+        for r in bad:
+            print(f"  {r.status}: {r.agent} {r.task_id} test[{r.index}] seed {r.seed}: {r.reason}")
+    if bad and not args.allow_failures:
+        if not args.json:
+            print("exit status 1: some runs failed or violated their budget (--allow-failures: exit 0 anyway)")
         return 1
     return 0
 
@@ -230,7 +240,9 @@ def add_run_command(subparsers: Any) -> None:
     run.add_argument("--retry-failed", action="store_true", help="run failed cells again (ok and violations are kept)")
     run.add_argument("--no-progress", action="store_true", help="no progress bars")
     run.add_argument("--json", action="store_true", help="print the leaderboard rows as JSON")
-    run.add_argument("--strict", action="store_true", help="exit 1 if any run failed or violated its budget")
+    run.add_argument("--allow-failures", action="store_true",
+                     help="exit 0 even if some runs failed or violated their budget (default: exit 1)")
+    run.add_argument("--strict", action="store_true", help=argparse.SUPPRESS)  # the default now; kept for old scripts
     run.set_defaults(handler=_run)
 
 
@@ -303,9 +315,20 @@ def _default_source(store: str | None, out: Path) -> Any:
 
 
 def _limits(args: argparse.Namespace) -> Any:
+    """The sandbox limits `submit` was given, the tier's where an option is left out."""
     from .bench.sandbox import Limits
+    from .bench.submission import tier_limits
 
-    return Limits(memory_mb=args.memory_mb, timeout_s=args.timeout, cpu_s=args.cpu_s)
+    tier = tier_limits(args.tier)
+    return Limits(memory_mb=args.memory_mb if args.memory_mb is not None else tier.memory_mb,
+                  timeout_s=args.timeout if args.timeout is not None else tier.timeout_s, cpu_s=args.cpu_s,
+                  disk_mb=args.disk_mb if args.disk_mb is not None else Limits.disk_mb)
+
+
+def _key(args: argparse.Namespace) -> bytes | None:
+    from .bench.integrity import load_key
+
+    return load_key(args.key_file)
 
 
 def _submit(args: argparse.Namespace) -> int:
@@ -313,7 +336,8 @@ def _submit(args: argparse.Namespace) -> int:
 
     sub = submit(args.agent, args.name, tier=args.tier, tasks=args.tasks, seeds=args.seeds, indices=args.indices,
                  out_dir=args.out, store=args.store, limits=_limits(args), run_timeout_s=args.run_timeout,
-                 executor=args.executor, force=args.force, render=not args.no_render, keep_run_dir=args.keep_run)
+                 executor=args.executor, force=args.force, render=not args.no_render, keep_run_dir=args.keep_run,
+                 sandbox=args.sandbox, ledger=args.ledger, key=_key(args))
     if sub.status != "accepted":
         print(f"REJECTED {sub.name}: {sub.reason}")
         return 2
@@ -323,15 +347,24 @@ def _submit(args: argparse.Namespace) -> int:
     print(f"  agent    {meta['agent_ref']} (sha256 {str(meta.get('agent_sha256'))[:16]}..., "
           f"{'privileged' if meta['agent'].get('privileged') else 'not privileged'})")
     print(f"  tier     {meta['tier']}, tasks {', '.join(meta['tasks'])}, seeds {meta['seeds']}")
-    confined = (f"writes confined to its run folder (Landlock ABI {enf['landlock_abi']})" if enf.get("landlock_abi")
-                else "writes not confined (no Landlock), checked afterwards")
+    if meta["sandbox"].get("kind") == "bwrap":
+        confined = (f"bubblewrap: own pid and network namespaces, read-only host, run folder a "
+                    f"{meta['limits']['disk_mb']} MiB tmpfs, at most {meta['limits']['max_processes']} processes")
+    else:
+        landlock = (f"writes confined to its run folder (Landlock ABI {enf['landlock_abi']})"
+                    if enf.get("landlock_abi") else "writes not confined (no Landlock), checked afterwards")
+        confined = f"Landlock {enf.get('fallback', '')}: {landlock}; no pid or network namespace".replace("  ", " ")
     print(f"  sandbox  {meta['sandbox']['wall_s']:.1f} s; {confined}; memory {meta['limits']['memory_mb']} MiB, "
           f"wall clock {meta['limits']['timeout_s']:g} s")
+    print(f"  budget   {meta['training_budget']}")
+    for over in meta.get("wall_time_over_allowance") or []:
+        print(f"  VIOLATION wall time over the tier's allowance: {over}")
     for rec in sub.records:
         j = (rec.get("metrics") or {}).get("J")
         what = f"J = {j:.1f}" if rec.get("status") == "ok" and j is not None else rec.get("reason")
         print(f"  {rec['status']:<9} {rec['task_id']} test[{rec['index']}] seed {rec['seed']}: {what}")
-    print(f"  results sha256 {meta['results_sha256']}")
+    print(f"  results sha256 {meta['results_sha256']}"
+          + (f", signed (key {meta['signature']['key_id']})" if meta.get("signature") else ", not signed (no key)"))
     if sub.rendered:
         print(f"  leaderboard re-rendered: {len(sub.rendered)} files under {args.out}")
     print(f"check it with: uavbench verify {sub.folder}")
@@ -355,9 +388,12 @@ def add_submit_command(subparsers: Any) -> None:
     p.add_argument("--out", type=Path, default=Path("leaderboards"), help="leaderboard folder (default: leaderboards)")
     p.add_argument("--store", default=None, help="reference results to render with (default: runs/results.sqlite "
                                                  "if it exists, else the leaderboard folder's records); only read")
-    p.add_argument("--memory-mb", type=int, default=4096,
-                   help="address-space limit of the sandbox, MiB (default: 4096)")
-    p.add_argument("--timeout", type=float, default=3600.0, help="wall-clock limit of the sandbox, s (default: 3600)")
+    p.add_argument("--memory-mb", type=int, default=None,
+                   help="address-space limit of the sandbox, MiB (default: the tier's, 4096 for smoke and quick)")
+    p.add_argument("--timeout", type=float, default=None,
+                   help="wall-clock limit of the sandbox, s (default: the tier's, 3600 for quick)")
+    p.add_argument("--disk-mb", type=int, default=None, help="size of the run folder (a tmpfs with bwrap), MiB "
+                                                             "(default: 512)")
     p.add_argument("--cpu-s", type=int, default=None, help="CPU-time limit, s (default: twice --timeout)")
     p.add_argument("--run-timeout", type=float, default=None,
                    help="seconds one phase of the agent may take (default: --timeout)")
@@ -365,20 +401,41 @@ def add_submit_command(subparsers: Any) -> None:
                    help="recorded only: every job's agent runs in a sandboxed process of its own")
     p.add_argument("--force", action="store_true", help="replace a submission of the same name")
     p.add_argument("--no-render", action="store_true", help="do not re-render the leaderboard")
-    p.add_argument("--keep-run", action="store_true", help="keep the sandbox's run folder in the submission")
+    p.add_argument("--keep-run", action="store_true",
+                   help="keep the regular files of the sandbox's run folder (capped, no links) in run-files/")
+    _add_integrity_args(p)
     p.set_defaults(handler=_submit)
+
+
+def _add_integrity_args(p: argparse.ArgumentParser, *, sandbox: bool = True) -> None:
+    """--ledger and --key-file (what vouches for a submission's scores) and --sandbox."""
+    if sandbox:
+        p.add_argument("--sandbox", choices=("auto", "bwrap", "landlock"), default="auto",
+                       help="auto: bubblewrap where it works, else Landlock (said in the metadata); bwrap: refuse "
+                            "to run without it")
+    p.add_argument("--ledger", default=None,
+                   help="the harness's record of submissions (default: submissions.sqlite beside the store, "
+                        "runs/submissions.sqlite)")
+    p.add_argument("--key-file", default=None,
+                   help="the maintainer's signing key (default: $UAVBENCH_SIGNING_KEY_FILE or $UAVBENCH_SIGNING_KEY); "
+                        "keep it outside every submission")
 
 
 def _verify(args: argparse.Namespace) -> int:
     from .bench.submission import verify
 
-    res = verify(args.folder, rtol=args.rtol, rerun=not args.no_rerun, keep_run_dir=args.keep_run)
+    res = verify(args.folder, rtol=args.rtol, rerun=not args.no_rerun, keep_run_dir=args.keep_run,
+                 ledger=args.ledger, key=_key(args), sandbox=args.sandbox)
     for w in res.warnings:
         print(f"warning: {w}")
+    for c in res.checked:
+        print(f"checked: {c}")
+    for u in res.unchecked:
+        print(f"NOT checked: {u}")
     if res.ok:
-        what = (f"{res.compared} run(s) reproduced (rtol {res.rtol:g})" if not args.no_rerun
-                else "hashes match (no re-run)")
-        print(f"OK {args.folder}: {what}, results hash matches")
+        what = (f"{res.compared} run(s) reproduced (rtol {res.rtol:g}) under the tier's limits" if not args.no_rerun
+                else "integrity vouched for by the ledger or the signature; the scores were NOT re-run")
+        print(f"OK {args.folder}: {what}")
         return 0
     print(f"REJECTED {args.folder}:")
     for reason in res.reasons:
@@ -389,13 +446,17 @@ def _verify(args: argparse.Namespace) -> int:
 def add_verify_command(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "verify", help="re-run a submission and check its scores and results hash",
-        description="Check a submission folder: the sha256 of its results and of its agent's source, then re-run it "
-                    "from metadata.json in the sandbox and compare the scores (exactly; within --rtol, default 1e-6, "
-                    "for agents that learn). Exit status 0 when it is reproduced, 1 when rejected.")
+        description="Check a submission folder: the sha256 of its results and of its agent's source, the ledger's "
+                    "record of it or the maintainer's signature, then re-run it in the sandbox under the tier's limits "
+                    "(never the ones metadata.json claims) and compare the scores (exactly; within --rtol, default "
+                    "1e-6, for agents that learn). Exit status 0 when it is reproduced, 1 when rejected.")
     p.add_argument("folder", metavar="FOLDER", type=Path, help="leaderboards/submissions/NAME")
     p.add_argument("--rtol", type=float, default=None, help="relative tolerance on the scores (default: see above)")
-    p.add_argument("--no-rerun", action="store_true", help="check the hashes only")
+    p.add_argument("--no-rerun", action="store_true",
+                   help="no re-run: check the results against the ledger or the maintainer's signature (and say "
+                        "what was not checked)")
     p.add_argument("--keep-run", action="store_true", help="keep the re-run's folder (inside FOLDER)")
+    _add_integrity_args(p)
     p.set_defaults(handler=_verify)
 
 
@@ -403,7 +464,8 @@ def _leaderboard(args: argparse.Namespace) -> int:
     from .bench.leaderboard import render_leaderboard
 
     written = render_leaderboard(_default_source(args.store, args.out), args.out, keep_existing=not args.replace,
-                                 plots=not args.no_plots, html=not args.no_html, families=args.family)
+                                 plots=not args.no_plots, html=not args.no_html, families=args.family,
+                                 ledger=args.ledger, key=_key(args))
     for path in written:
         if path.suffix in (".md", ".html", ".png"):
             print(path)
@@ -424,6 +486,7 @@ def add_leaderboard_command(subparsers: Any) -> None:
                    help="the store is the whole truth: drop records in --out that it does not have")
     p.add_argument("--no-plots", action="store_true", help="no PNG plots")
     p.add_argument("--no-html", action="store_true", help="no HTML pages")
+    _add_integrity_args(p, sandbox=False)
     p.set_defaults(handler=_leaderboard)
 
 

@@ -23,7 +23,7 @@ from ..core.layout import Layout, compile_layout
 from ..core.params import SystemParams
 from .budget import BudgetExceeded
 from .channel import Channel, ChannelClosed, Opaque
-from .host import LocalHost
+from .host import LocalHost, _type_name, safe_message
 from .loading import load_agent
 
 __all__ = ["serve", "MirrorSim", "describe"]
@@ -75,8 +75,12 @@ def describe(ref: str) -> dict[str, Any]:
 
 
 def _error(exc: BaseException) -> dict[str, Any]:
-    out: dict[str, Any] = {"type": type(exc).__name__, "message": str(exc)[:2000],
-                           "traceback": "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))[-4000:]}
+    """An exception of the agent's code as the harness receives it; nothing of it may fail to print."""
+    try:
+        tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))[-4000:]
+    except Exception:
+        tb = "(the traceback could not be printed)"
+    out: dict[str, Any] = {"type": _type_name(exc), "message": safe_message(exc), "traceback": tb}
     if isinstance(exc, BudgetExceeded):
         out.update(budget=True, phase=str(exc.phase), limit=int(exc.limit), used=int(exc.used),
                    requested=int(exc.requested))

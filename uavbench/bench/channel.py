@@ -4,7 +4,9 @@ A frame is a 12-byte prefix (header length, payload length; network order), a JS
 (a dict) and a payload of the arrays the header lists by name, dtype, shape and byte count.
 Nothing is unpickled: arrays are rebuilt with `np.frombuffer` from numeric dtypes only
 (bool, ints, floats, complex), every size is checked against the payload, and a reader caps
-what it accepts, so a frame from untrusted code can be wrong but never executes anything.
+what it accepts (header bytes, payload bytes, nesting depth: `MAX_DEPTH`, checked before the JSON
+decoder runs), so a frame from untrusted code can be wrong but never executes anything nor
+exhausts the reader's stack.
 An array of another dtype (object, strings) travels as an `Opaque` (its dtype name and
 shape, no data), so the receiver can still say what was wrong with it.
 """
@@ -23,11 +25,25 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["Channel", "ChannelError", "ChannelClosed", "ChannelTimeout", "Opaque", "MAX_HEADER_BYTES"]
+__all__ = ["Channel", "ChannelError", "ChannelClosed", "ChannelTimeout", "Opaque", "MAX_HEADER_BYTES", "MAX_DEPTH",
+           "json_depth"]
 
 _PREFIX = struct.Struct("!IQ")
 #: The largest JSON header a reader accepts.
 MAX_HEADER_BYTES = 1 << 20
+#: The deepest nesting of lists and objects a header may have (the harness's own headers use 3).
+MAX_DEPTH = 32
+_STRINGS = re.compile(rb'"(?:[^"\\]|\\.)*"')
+
+
+def json_depth(data: bytes) -> int:
+    """How deep lists and objects nest in the JSON text `data` (brackets inside strings do not count),
+    found without parsing it: a deeply nested header must be refused before the decoder recurses."""
+    stripped = np.frombuffer(_STRINGS.sub(b'""', data), dtype=np.uint8)
+    if stripped.size == 0:
+        return 0
+    steps = (np.isin(stripped, (0x5B, 0x7B)).astype(np.int64) - np.isin(stripped, (0x5D, 0x7D)))
+    return int(np.cumsum(steps).max(initial=0))
 _NUMERIC = re.compile(r"^[<>|=]?[biufc][0-9]{1,2}$")
 _MAX_DIMS = 32
 
@@ -109,10 +125,14 @@ class Channel:
             raise ChannelError(f"a header of {head_len} bytes is larger than the {MAX_HEADER_BYTES} accepted")
         if self.max_payload_bytes is not None and payload_len > self.max_payload_bytes:
             raise ChannelError(f"a message of {payload_len} bytes is larger than the {self.max_payload_bytes} accepted")
+        raw = bytes(self._read(head_len, deadline))
+        depth = json_depth(raw)
+        if depth > MAX_DEPTH:
+            raise ChannelError(f"a header nested {depth} levels deep (at most {MAX_DEPTH} are accepted)")
         try:
-            header = json.loads(bytes(self._read(head_len, deadline)).decode("utf-8"))
-        except (UnicodeDecodeError, ValueError) as exc:
-            raise ChannelError(f"a header that is not JSON: {exc}") from None
+            header = json.loads(raw.decode("utf-8"))
+        except (UnicodeDecodeError, ValueError, RecursionError) as exc:
+            raise ChannelError(f"a header that is not JSON: {str(exc)[:200]}") from None
         if not isinstance(header, dict):
             raise ChannelError("a header that is not a JSON object")
         payload = self._read(payload_len, deadline)

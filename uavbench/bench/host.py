@@ -28,7 +28,7 @@ from .loading import load_agent
 if TYPE_CHECKING:
     from .protocol import Job
 
-__all__ = ["AgentHost", "LocalHost", "TrainTasks", "Failure", "Progress", "one_line", "tb_tail"]
+__all__ = ["AgentHost", "LocalHost", "TrainTasks", "Failure", "Progress", "one_line", "tb_tail", "safe_message"]
 
 #: How a phase of the agent's own code ended badly: (status, reason, traceback or None).
 Failure = tuple[str, str, Optional[str]]
@@ -36,17 +36,40 @@ Failure = tuple[str, str, Optional[str]]
 Progress = Callable[[int, int], None]
 
 
+def _type_name(exc: BaseException) -> str:
+    name = getattr(type(exc), "__name__", None)
+    return name[:100] if isinstance(name, str) else "Exception"
+
+
+def safe_message(exc: BaseException, limit: int = 2000) -> str:
+    """`str(exc)`, at most `limit` characters, or a sentence saying it could not be printed: an agent's
+    exception may have a `__str__` that raises, or returns something that is not a string."""
+    try:
+        text = str(exc)
+        if not isinstance(text, str):
+            raise TypeError("__str__ returned a non-string")
+        return text[:limit]
+    except Exception:
+        return f"exception of type {_type_name(exc)} (its message could not be printed)"
+
+
 def one_line(exc: BaseException) -> str:
     """`Type: first line of the message` of an exception (the name the agent's process gave, if remote)."""
-    name = getattr(exc, "type_name", None) or type(exc).__name__
-    text = str(exc).strip().splitlines()
+    remote = getattr(exc, "type_name", None)
+    name = remote if isinstance(remote, str) and remote else _type_name(exc)
+    text = safe_message(exc).strip().splitlines()
     return f"{name}: {text[0] if text else ''}".rstrip(": ")[:500]
 
 
 def tb_tail(exc: BaseException | None = None, limit: int = 4000) -> str:
     """The end of the traceback being handled (the agent's process's own, for a remote exception)."""
     remote = getattr(exc, "remote_traceback", None)
-    return (remote or traceback.format_exc())[-limit:]
+    if isinstance(remote, str) and remote:
+        return remote[-limit:]
+    try:
+        return traceback.format_exc()[-limit:]
+    except Exception:  # a frame or an exception that cannot be printed
+        return "(the traceback could not be printed)"
 
 
 def seed_everything(seed: int) -> None:

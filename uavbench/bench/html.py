@@ -177,6 +177,9 @@ def _cells(rank: int, row: "AgentRow", best: str | None) -> list[tuple[str, str,
     agent = _e(row.agent)
     if row.submission:
         agent += ' <span class="badge sub">submission</span>'
+    if row.submission_note:
+        kind = "violation" if "violation" in row.submission_note else "self-reported budget"
+        agent += f' <span class="badge note" title="{_e(row.submission_note.replace("**", ""))}">{_e(kind)}</span>'
     if row.training_note:
         agent += f' <span class="badge note" title="{_e(row.training_note)}">{_e(row.training_note.split(":")[0])}</span>'
     prob = ("", "(best reference)") if row.label == best else _est_cell(row.prob_improvement, 2)

@@ -108,7 +108,7 @@ def load_records(source: Any) -> list[dict[str, Any]]:
         if path.suffix == ".json":
             return _read_json_records(path)
         if not path.exists():
-            raise FileNotFoundError(f"no results store, JSON file or leaderboard folder at {path}")
+            raise ValueError(f"no results store, JSON file or leaderboard folder at {path}")
         return _read_store_file(path)
     if isinstance(source, Mapping) or hasattr(source, "to_json"):
         return [as_record_dict(source)]
@@ -119,24 +119,55 @@ def load_records(source: Any) -> list[dict[str, Any]]:
     raise TypeError(f"cannot read run records from {type(source).__name__}")
 
 
-def load_submission_records(submissions_dir: str | Path) -> list[dict[str, Any]]:
-    """The records of every accepted submission under `submissions_dir`, each tagged with
-    `_submission` = the submission's name."""
+def submission_standings(submissions_dir: str | Path, *, ledger: Any = None,
+                         key: bytes | None = None) -> list[Any]:
+    """The `integrity.Standing` of every accepted submission under `submissions_dir`: verified (by the
+    harness's ledger, or a maintainer's signature under `key`) with the records to rank, or not, and why.
+
+    `ledger`: an `integrity.Ledger`, its path, or None (no ledger: only signatures vouch)."""
+    from .integrity import Ledger, Standing, standing
+
     root = Path(submissions_dir)
-    out: list[dict[str, Any]] = []
+    out: list[Any] = []
     if not root.is_dir():
         return out
-    for meta_path in sorted(root.glob("*/metadata.json")):
-        try:
-            meta = json.loads(meta_path.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError):
+    book = Ledger(ledger) if isinstance(ledger, (str, Path)) else ledger
+    try:
+        for meta_path in sorted(root.glob("*/metadata.json")):
+            try:
+                meta = json.loads(meta_path.read_text(encoding="utf-8"))
+            except (OSError, ValueError, RecursionError):
+                out.append(Standing(meta_path.parent.name, False, "its metadata.json cannot be read"))
+                continue
+            if not isinstance(meta, dict) or meta.get("status") != "accepted":
+                continue
+            meta.setdefault("name", meta_path.parent.name)
+            out.append(standing(meta, ledger=book, key=key))
+            out[-1].meta = meta  # type: ignore[attr-defined]
+    finally:
+        if isinstance(ledger, (str, Path)) and book is not None:
+            book.close()
+    return out
+
+
+def load_submission_records(submissions_dir: str | Path, *, ledger: Any = None, key: bytes | None = None,
+                            standings: list[Any] | None = None) -> list[dict[str, Any]]:
+    """The records of every verified submission under `submissions_dir` (`submission_standings`), each
+    tagged with `_submission` = its name and `_sandbox`, the sandbox that ran it. The records are the
+    ledger's (what the harness computed), never metadata.json's unless a valid signature covers them.
+    Unverified submissions add nothing; their standings are appended to `standings` when given."""
+    out: list[dict[str, Any]] = []
+    for st in submission_standings(submissions_dir, ledger=ledger, key=key):
+        if standings is not None:
+            standings.append(st)
+        if not st.verified:
             continue
-        if meta.get("status") != "accepted":
-            continue
-        name = str(meta.get("name") or meta_path.parent.name)
-        for rec in meta.get("results", []):
+        meta = getattr(st, "meta", {})
+        sandbox = meta.get("sandbox") if isinstance(meta.get("sandbox"), dict) else {}
+        for rec in st.records:
             rec = as_record_dict(rec)
-            rec["_submission"] = name
+            rec["_submission"] = st.name
+            rec["_sandbox"] = str(sandbox.get("kind") or "landlock")
             out.append(rec)
     return out
 
@@ -163,6 +194,9 @@ class AgentRow:
     agent_ref: str = ""
     failure_reasons: list[str] = field(default_factory=list)
     training_note: str = ""
+    submission_note: str = ""
+    """For a submission: the sandbox that ran it, that its training budget is self-reported, and the
+    runs the harness saw over the tier's wall-time allowance."""
 
     @property
     def label(self) -> str:
@@ -217,6 +251,22 @@ def _strata_mean(recs: Sequence[RunRecord], metric: str) -> float | None:
     return stats.mean_of_strata(list(strata.values())) if strata else None
 
 
+def _submission_note(records: Sequence[Mapping[str, Any]], name: str) -> str:
+    """'sandbox bwrap; training budget self-reported; ...' for the runs of submission `name`."""
+    mine = [r for r in records if r.get("_submission") == name]
+    sandbox = sorted({str(r.get("_sandbox") or "landlock") for r in mine})
+    note = (f"sandbox {', '.join(sandbox)}; training budget self-reported (counted in the agent's own process, "
+            "which the agent controls)")
+    over = [r for r in mine if isinstance(r.get("wall_s"), (int, float)) and str(r.get("tier")) in TIERS
+            and float(r["wall_s"]) > TIERS[str(r.get("tier"))].run_wall_s]
+    if over:
+        allowance = TIERS[str(over[0].get("tier"))].run_wall_s
+        worst = max(float(r["wall_s"]) for r in over)
+        note += (f"; **violation**: {_count(len(over), 'run')} over the tier's wall-time allowance of "
+                 f"{allowance:g} s (longest {worst:.0f} s)")
+    return note
+
+
 def _rows(records: Sequence[Mapping[str, Any]], seed: int) -> tuple[list[AgentRow], str | None]:
     recs = [_for_stats(r) for r in records]
     if not recs:
@@ -238,6 +288,7 @@ def _rows(records: Sequence[Mapping[str, Any]], seed: int) -> tuple[list[AgentRo
             prob_improvement=s.poi, agent_ref=s.agent_ref,
             failure_reasons=[_reason_line(r.to_dict()) for r in mine if not r.ok],
             training_note=next((r.training_note for r in mine if r.training_note), ""),
+            submission_note=_submission_note(records, submission) if submission else "",
         )
         rows.append(row)
         if s.best_reference is not None and s.agent_ref == s.best_reference:
@@ -318,7 +369,7 @@ HEADER = [
 
 def _row_cells(i: int, row: AgentRow) -> list[str]:
     return [
-        str(i), row.label, PRIVILEGED_LABEL if row.privileged else "no", _est(row.mean_J), _est(row.iqm_J),
+        str(i), row.label + (" ‡" if row.submission_note else ""), PRIVILEGED_LABEL if row.privileged else "no", _est(row.mean_J), _est(row.iqm_J),
         _num(row.time_avg_aoi), _num(row.time_max_aoi), _num(row.zero_shot_J), _num(row.adapt_auc),
         _pct(row.gap), _est(row.normalized, 3), _est(row.prob_improvement, 2),
         str(row.runs), str(row.failures),
@@ -374,6 +425,7 @@ def render_markdown(family: str, boards: Sequence[Board], plots: Mapping[str, Se
         out += _table(board.rows, board.best_reference)
         out.append("")
         notes = [f"- † {row.agent}: {row.training_note}" for row in board.rows if row.training_note]
+        notes += [f"- ‡ {row.label}: {row.submission_note}" for row in board.rows if row.submission_note]
         if notes:
             out += notes + [""]
         recs = board.records
@@ -450,6 +502,8 @@ def render_leaderboard(
     html: bool = True,
     families: Sequence[str] | None = None,
     seed: int = 0,
+    ledger: str | Path | None = None,
+    key: bytes | None = None,
 ) -> list[Path]:
     """Render the leaderboards of every family found in `store_or_records`; return the files written.
 
@@ -458,7 +512,13 @@ def render_leaderboard(
     a run); with False the source is the whole truth and other record files are removed.
     Submissions are read from `submissions_dir` (default `<out_dir>/submissions`). `families`
     restricts the families rendered. `seed` seeds the bootstrap (the same seed, the same CIs).
+    A submission is ranked only when the harness's ledger (`ledger`, default `submissions.sqlite`
+    beside the store, else `runs/submissions.sqlite`, where they exist) has its records, or a
+    maintainer's signature under `key` (default `integrity.load_key()`) covers them; the others
+    are listed as not ranked in `<out_dir>/README.md`, with the reason.
     """
+    from .integrity import DEFAULT_LEDGER, ledger_beside, load_key
+
     out = Path(out_dir)
     records = load_records(store_or_records)
     if keep_existing and out.is_dir() and not (isinstance(store_or_records, (str, Path))
@@ -467,7 +527,11 @@ def render_leaderboard(
         records += [r for r in load_records(out) if r.get("run_id") not in have]
     records, _superseded = newest_per_cell(records)
     sub_dir = Path(submissions_dir) if submissions_dir is not None else out / SUBMISSIONS_DIR
-    records += load_submission_records(sub_dir)  # tagged with their name: never merged with other runs
+    if ledger is None:
+        ledger = next((p for p in (ledger_beside(store_or_records), DEFAULT_LEDGER) if p.exists()), None)
+    standings: list[Any] = []
+    records += load_submission_records(sub_dir, ledger=ledger, key=key if key is not None else load_key(),
+                                       standings=standings)  # tagged with their name: never merged with other runs
     boards = build_boards(records, seed=seed)
     if families is not None:
         boards = {f: b for f, b in boards.items() if f in set(families)}
@@ -494,12 +558,14 @@ def render_leaderboard(
             page = family_dir / "index.html"
             page.write_text(render_family_html(family, sections, plot_files), encoding="utf-8")
             written.append(page)
-    if boards:
-        written += _write_index(out, boards, html=html)
+    unranked = [st for st in standings if not st.verified]
+    if boards or unranked:
+        written += _write_index(out, boards, html=html, unranked=unranked)
     return written
 
 
-def _write_index(out: Path, boards: Mapping[str, Sequence[Board]], *, html: bool) -> list[Path]:
+def _write_index(out: Path, boards: Mapping[str, Sequence[Board]], *, html: bool,
+                 unranked: Sequence[Any] = ()) -> list[Path]:
     lines = ["# Leaderboards", "", "One folder per task family; lower J is better.", "",
              "| family | sections | agents | best (mean J) |", "|---|---|---|---|"]
     for family, sections in sorted(boards.items()):
@@ -508,6 +574,11 @@ def _write_index(out: Path, boards: Mapping[str, Sequence[Board]], *, html: bool
                          if b.rows and b.rows[0].mean_J is not None)
         lines.append(f"| [{family}]({_FILE_SAFE.sub('-', family)}/LEADERBOARD.md) | "
                      f"{', '.join(section_title(b) for b in sections)} | {len(agents)} | {best or '—'} |")
+    if unranked:
+        lines += ["", "## Submissions not ranked", "",
+                  "Their results are not the harness's own as far as this rendering can tell (no record in the "
+                  "submissions ledger, no valid maintainer's signature): `uavbench verify` re-runs them.", ""]
+        lines += [f"- `{_FILE_SAFE.sub('_', st.name)}`: {st.how}" for st in unranked]
     readme = out / "README.md"
     readme.write_text("\n".join(lines) + "\n", encoding="utf-8")
     paths = [readme]

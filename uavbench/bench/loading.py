@@ -28,7 +28,7 @@ from typing import Any, Callable
 
 from ..agents.base import Agent
 
-__all__ = ["AgentFactory", "DescribedAgent", "load_agent", "ENTRY_POINT_GROUP"]
+__all__ = ["AgentFactory", "DescribedAgent", "load_agent", "check_agent_refs", "ENTRY_POINT_GROUP"]
 
 #: The entry-point group third-party packages register their agents in.
 ENTRY_POINT_GROUP = "uavbench.agents"
@@ -209,3 +209,40 @@ def load_agent(ref: str) -> AgentFactory:
         f"unknown agent {ref!r}{hint} Known: {', '.join(known)}; or give 'path/file.py:Class' "
         f"or 'package.module:Class'"
     )
+
+
+def _ref_problem(ref: str, known: list[str]) -> str | None:
+    """Why `ref` cannot name an agent, found without importing anything; None when it may."""
+    if not isinstance(ref, str) or not ref.strip():
+        return f"an agent reference must be a non-empty string, got {ref!r}"
+    ref = ref.strip()
+    if ":" in ref:
+        left, _, attr = ref.rpartition(":")
+        if not left or not attr:
+            return f"agent reference {ref!r} must be 'file.py:Class' or 'package.module:Class'"
+        if left.endswith(".py") or "/" in left or "\\" in left:
+            path = Path(left).expanduser()
+            return None if path.is_file() else f"agent file {left!r} does not exist (from reference {ref!r})"
+        from importlib.machinery import PathFinder
+
+        top = left.split(".")[0]
+        if top in sys.modules or PathFinder.find_spec(top, sys.path) is not None:
+            return None
+        return f"no module named {top!r} (from reference {ref!r})"
+    if ref in known:
+        return None
+    close = difflib.get_close_matches(ref, known, n=3)
+    hint = f" (did you mean {' or '.join(map(repr, close))}?)" if close else ""
+    return f"unknown agent {ref!r}{hint}"
+
+
+def check_agent_refs(refs: list[str] | tuple[str, ...]) -> None:
+    """Refuse, before anything runs, the references that cannot name an agent (unknown names with their
+    close matches, missing files, missing modules): one ValueError listing every problem."""
+    from ..agents import list_agents
+
+    known = list_agents() + sorted({ep.name for ep in _entry_points()})
+    problems = [p for p in (_ref_problem(r, known) for r in refs) if p]
+    if problems:
+        raise ValueError("; ".join(problems) + f". Known agents: {', '.join(known)}; or give 'path/file.py:Class' "
+                         "or 'package.module:Class'")

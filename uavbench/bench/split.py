@@ -83,6 +83,10 @@ class SplitExecutor(_Executor):
                 for event in run_job(tr.job, on_progress=progress, threads=1, host=host):
                     self._event(tr, event, store, ui, write=True)
                     host.phase_deadline = tr.deadline
+            except Exception as exc:  # a fault of the harness's own (never the agent's): file it, go on
+                from .host import one_line
+
+                self._fail(tr, f"harness error: {one_line(exc)}", store, ui)
             except AgentProcessLost as lost:
                 self.losses.append(lost)
                 if lost.wall:  # the sandbox's time is up: nothing more runs

@@ -22,7 +22,7 @@ from typing import Any, Iterable
 
 from .records import RunRecord, utc_now
 
-__all__ = ["Store", "DEFAULT_STORE"]
+__all__ = ["Store", "DEFAULT_STORE", "StoreError", "open_sqlite"]
 
 #: Where `uavbench run` keeps its results unless told otherwise.
 DEFAULT_STORE = Path("runs") / "results.sqlite"
@@ -75,6 +75,25 @@ _COLUMNS = ("run_id", "config_hash", "protocol", "uavbench_version", "git_commit
             "record")
 
 
+class StoreError(ValueError):
+    """A results store (or ledger) that cannot be opened: not an SQLite database, unreadable, locked."""
+
+
+def open_sqlite(path: str | Path, what: str = "results store", *, timeout_s: float = 60.0) -> sqlite3.Connection:
+    """A connection to the SQLite file `path` (made with its folder when missing), checked to be a database:
+    anything else is a one-line `StoreError` naming the file."""
+    path = Path(path)
+    try:
+        if str(path) != ":memory:":
+            path.parent.mkdir(parents=True, exist_ok=True)
+        db = sqlite3.connect(str(path), timeout=timeout_s, isolation_level=None)
+        db.execute("PRAGMA schema_version").fetchone()
+    except (sqlite3.Error, OSError) as exc:
+        reason = getattr(exc, "strerror", None) or str(exc)
+        raise StoreError(f"{path} cannot be used as a {what}: {reason}") from None
+    return db
+
+
 def _row(rec: RunRecord) -> tuple[Any, ...]:
     d = rec.to_dict()
     return (rec.run_id, rec.config_hash, rec.protocol, rec.versions.get("uavbench"), rec.git_commit, rec.agent,
@@ -91,16 +110,20 @@ class Store:
 
     def __init__(self, path: str | Path = DEFAULT_STORE, *, timeout_s: float = 60.0) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._db = sqlite3.connect(str(self.path), timeout=timeout_s, isolation_level=None)
-        self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute("PRAGMA synchronous=FULL")
-        self._db.execute(f"PRAGMA busy_timeout={int(timeout_s * 1000)}")
-        with self._transaction():
-            for statement in _SCHEMA.strip().split(";"):
-                if statement.strip():
-                    self._db.execute(statement)
-            self._db.execute("INSERT OR IGNORE INTO meta (key, value) VALUES ('schema', ?)", (self.SCHEMA_VERSION,))
+        self._db = open_sqlite(self.path, timeout_s=timeout_s)
+        try:
+            self._db.execute("PRAGMA journal_mode=WAL")
+            self._db.execute("PRAGMA synchronous=FULL")
+            self._db.execute(f"PRAGMA busy_timeout={int(timeout_s * 1000)}")
+            with self._transaction():
+                for statement in _SCHEMA.strip().split(";"):
+                    if statement.strip():
+                        self._db.execute(statement)
+                self._db.execute("INSERT OR IGNORE INTO meta (key, value) VALUES ('schema', ?)",
+                                 (self.SCHEMA_VERSION,))
+        except sqlite3.Error as exc:
+            self._db.close()
+            raise StoreError(f"{self.path} cannot be used as a results store: {exc}") from None
 
     # ------------------------------------------------------------------ plumbing
     class _Tx:

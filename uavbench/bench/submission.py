@@ -8,11 +8,15 @@
 A submission folder `leaderboards/submissions/<NAME>/` holds
 
     metadata.json   who and what: the agent reference, the sha256 of its source, tier, tasks,
-                    seeds, limits, versions, the run records ("results") and "results_sha256",
-                    the sha256 of the canonical JSON of the results
+                    seeds, limits, the sandbox that ran it, versions, the run records ("results"),
+                    "results_sha256" (the sha256 of their canonical JSON) and, with a maintainer's
+                    key, "signature" (integrity.py)
     agent/<file>    a copy of the agent's source file (file references), the one that was run
-    logs/           the sandbox's stdout and stderr
+    logs/           the sandbox's stdout and stderr, as the harness captured them (capped)
 
+Nothing else is published: what the agent leaves in its run folder is not (with bwrap that
+folder is a tmpfs gone with its process). The records are also kept in the harness's ledger
+(integrity.py, outside the submission folder), which the leaderboard ranks them from.
 The agent runs in a sandboxed process; the protocol, every evaluation episode (the curve
 points and the final evaluation), the scores and the records are made in this process
 (split.py), so the agent's code cannot forge them. What happens to bad submissions (docs/submit.md):
@@ -25,7 +29,8 @@ points and the final evaluation), the scores and the records are made in this pr
     a phase hangs past the per-phase timeout, or the sandbox past its own   a failed run (reason: the timeout)
     it allocates past the memory limit                                      a failed run (MemoryError)
     it steps past its budget                                                a violation run (reason: the budget)
-    the results in metadata.json were edited                                `verify` rejects it (hash mismatch)
+    the results in metadata.json were edited                                not ranked; `verify` rejects it
+                                                                            (hash, ledger or signature mismatch)
 
 A failed or violation run is filed with the submission and counted under "failures" on the
 leaderboard. The reference results store is only ever read.
@@ -36,6 +41,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import re
 import shutil
 import tempfile
@@ -43,11 +49,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from .integrity import Ledger, check_signature, ledger_beside, load_key, sign, standing
+from .logcap import LOG_CAP_BYTES, read_capped
 from .sandbox import Limits, SandboxResult
 
 __all__ = [
     "Submission", "VerifyResult", "submit", "verify", "results_sha256", "canonical_json", "DEFAULT_TASKS",
-    "SUBMISSION_FORMAT", "VERIFY_RTOL_LEARNED",
+    "SUBMISSION_FORMAT", "VERIFY_RTOL_LEARNED", "tier_limits", "BUDGET_NOTE", "KEEP_RUN_CAP_BYTES",
 ]
 
 SUBMISSION_FORMAT = 1
@@ -59,6 +67,19 @@ VERIFY_RTOL_LEARNED = 1e-6
 #: The record fields `verify` compares (besides the metrics and the curve).
 _COMPARED = ("status", "privileged", "pretrain_steps_used", "adapt_steps_used")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,63}$")
+#: What the leaderboard and metadata.json say of a submission's training budget.
+BUDGET_NOTE = ("self-reported: pre-training and adaptation steps are counted in the agent's own process, "
+               "which the agent controls")
+#: The most `keep_run_dir` copies of the files an agent left in its run folder (regular files only).
+KEEP_RUN_CAP_BYTES = 16 * 1024 * 1024
+
+
+def tier_limits(tier: str) -> Limits:
+    """The sandbox limits of a tier: what `submit` uses by default and `verify` always re-runs under."""
+    from .tiers import get_tier
+
+    t = get_tier(tier)
+    return Limits(memory_mb=t.memory_mb, timeout_s=t.timeout_s)
 
 
 def canonical_json(value: Any) -> bytes:
@@ -106,6 +127,12 @@ class VerifyResult:
     """Runs whose scores were compared."""
     rtol: float
     records: list[dict[str, Any]] = field(default_factory=list)
+    checked: list[str] = field(default_factory=list)
+    """What was checked, in words."""
+    unchecked: list[str] = field(default_factory=list)
+    """What was not checked (e.g. no re-run: the scores' reproduction), in words."""
+    limits: Limits | None = None
+    """The limits the re-run ran under (the tier's unless given)."""
 
 
 # The agent ------------------------------------------------------------------------------------
@@ -158,14 +185,15 @@ def _entry_point_file(ref: str) -> tuple[Path | None, str]:
 # Running ------------------------------------------------------------------------------------
 def _run(agent_ref: str, tasks: Sequence[str], tier: str, seeds: Sequence[int] | None, run_dir: Path,
          limits: Limits, run_timeout_s: float, executor: str, watch: Sequence[Path], extra_paths: Sequence[str],
-         indices: Sequence[int] | None) -> tuple[SandboxResult, list[dict[str, Any]], dict[str, Any] | None]:
+         indices: Sequence[int] | None, sandbox: str = "auto"
+         ) -> tuple[SandboxResult, list[dict[str, Any]], dict[str, Any] | None]:
     """Run the protocol on the agent, the agent in the sandbox and the scoring here (split.py):
     (sandbox result, records, load error or None). `executor` is recorded only: every job's
     agent runs in a sandboxed process of its own, with the per-phase timeout kept here."""
     from .split import run_split
 
     run = run_split(agent_ref, tasks, tier, run_dir=run_dir, limits=limits, run_timeout_s=run_timeout_s,
-                    seeds=seeds, indices=indices, extra_paths=extra_paths, watch=watch)
+                    seeds=seeds, indices=indices, extra_paths=extra_paths, watch=watch, sandbox=sandbox)
     return run.sandbox, run.records, run.load_error
 
 
@@ -206,15 +234,21 @@ def submit(
     force: bool = False,
     render: bool = True,
     keep_run_dir: bool = False,
+    sandbox: str = "auto",
+    ledger: str | Path | None = None,
+    key: bytes | None = None,
 ) -> Submission:
     """Run `agent_ref` on `tasks` under `tier` in the sandbox and file it as submission `name`.
 
     `agent_ref`: 'path/to/file.py:Class', 'package.module:Class' or an entry point name.
     `store`: the reference results (a store, its path, or a leaderboard folder) the leaderboard
     is re-rendered from; it is only read (default: `runs/results.sqlite` if it exists, else the
-    records already in `out_dir`). `limits`: the sandbox's memory, CPU and wall-clock limits;
-    `run_timeout_s` is the harness's per-phase timeout inside it (default: the wall clock).
-    A name already filed is an error unless `force`.
+    records already in `out_dir`). `limits`: the sandbox's memory, CPU and wall-clock limits
+    (default: the tier's, `tier_limits`); `run_timeout_s` is the harness's per-phase timeout inside
+    it (default: the wall clock). `sandbox`: "auto" (bwrap where it works, else Landlock, saying
+    so in the metadata), "bwrap" or "landlock". The records are kept in the ledger `ledger`
+    (default: `submissions.sqlite` beside the store) and, with `key` (default: `load_key()`),
+    signed. A name already filed is an error unless `force`.
     """
     from ..tasks import task_spec
     from .tiers import get_tier
@@ -225,7 +259,9 @@ def submit(
     tasks = list(tasks) if tasks else list(DEFAULT_TASKS)
     for task_id in tasks:
         task_spec(task_id)  # unknown ids: a ValueError with close matches
-    limits = limits or Limits()
+    if isinstance(store, (str, Path)) and not Path(store).exists():
+        raise ValueError(f"no results store, JSON file or leaderboard folder at {store} (--store is only read)")
+    limits = limits or tier_limits(tier_obj.name)
     run_timeout_s = float(run_timeout_s if run_timeout_s is not None else limits.timeout_s)
     out = Path(out_dir)
     from .leaderboard import SUBMISSIONS_DIR
@@ -236,7 +272,8 @@ def submit(
     staging = Path(tempfile.mkdtemp(prefix=f".{name}-", dir=_mkdir(out / SUBMISSIONS_DIR)))
     try:
         return _submit(agent_ref, name, tier_obj, tasks, seeds, indices, out, folder, staging, store, limits,
-                       run_timeout_s, executor, render, keep_run_dir)
+                       run_timeout_s, executor, render, keep_run_dir, sandbox, ledger,
+                       key if key is not None else load_key())
     finally:
         shutil.rmtree(staging, ignore_errors=True)
 
@@ -248,15 +285,17 @@ def _mkdir(path: Path) -> Path:
 
 def _resolve_agent(agent_ref: str, staging: Path) -> tuple[str, dict[str, Any], list[str], str | None]:
     """(the ref to run, source info for the metadata, extra PYTHONPATH entries, error)."""
-    extra = [str(Path.cwd())]
     info: dict[str, Any] = {"agent_ref": agent_ref}
     file_ref = _split_file_ref(agent_ref)
+    extra = [] if file_ref is not None else [str(Path.cwd())]  # a module is importable from here
     if file_ref is not None:
         path, attr = file_ref
         if not path.is_file():
             return agent_ref, info, extra, f"agent file {str(path)!r} does not exist"
         copy = _mkdir(staging / "agent") / path.name
-        shutil.copy2(path, copy)
+        shutil.copyfile(path, copy)
+        copy.chmod(0o644)  # readable by the sandbox's own uid (bwrap under root)
+        (staging / "agent").chmod(0o755)
         extra.insert(0, str(path.resolve().parent))  # its sibling modules, read-only
         info.update(agent_file=_repo_relative(path), agent_sha256=_sha256_file(path), agent_kind="file",
                     agent_copy=f"agent/{path.name}", agent_attr=attr)
@@ -287,7 +326,8 @@ def _watch_list(out: Path, store: Any, agent_info: Mapping[str, Any]) -> list[Pa
 
 def _submit(agent_ref: str, name: str, tier_obj: Any, tasks: list[str], seeds: Sequence[int] | None,
             indices: Sequence[int] | None, out: Path, folder: Path, staging: Path, store: Any, limits: Limits,
-            run_timeout_s: float, executor: str, render: bool, keep_run_dir: bool) -> Submission:
+            run_timeout_s: float, executor: str, render: bool, keep_run_dir: bool, sandbox: str,
+            ledger: str | Path | None, key: bytes | None) -> Submission:
     from .records import PROTOCOL, git_commit, manifest_hash, package_versions, utc_now
 
     run_ref, info, extra, error = _resolve_agent(agent_ref, staging)
@@ -298,8 +338,9 @@ def _submit(agent_ref: str, name: str, tier_obj: Any, tasks: list[str], seeds: S
 
         store = DEFAULT_STORE if Path(DEFAULT_STORE).exists() else None
     run_dir = _mkdir(staging / "run")
+    ledger_path = Path(ledger) if ledger is not None else ledger_beside(store)
     res, records, load_error = _run(run_ref, tasks, tier_obj.name, seeds, run_dir, limits, run_timeout_s, executor,
-                                    _watch_list(out, store, info), extra, indices)
+                                    _watch_list(out, store, info) + [ledger_path], extra, indices, sandbox)
     _keep_logs(run_dir, staging / "logs")
     if load_error is not None:
         reason = f"the agent could not be loaded: {load_error['type']}: {load_error['message']}"
@@ -327,9 +368,12 @@ def _submit(agent_ref: str, name: str, tier_obj: Any, tasks: list[str], seeds: S
         "indices": None if indices is None else list(indices),
         "seeds": sorted({int(r["seed"]) for r in records}) if seeds is None else [int(s) for s in seeds],
         "limits": {"memory_mb": limits.memory_mb, "timeout_s": limits.timeout_s, "cpu_s": limits.cpu_limit_s,
-                   "file_size_mb": limits.file_size_mb, "run_timeout_s": run_timeout_s, "executor": executor},
-        "sandbox": {"status": res.status, "reason": res.reason, "wall_s": round(res.wall_s, 3),
-                    "enforcement": res.enforcement},
+                   "file_size_mb": limits.file_size_mb, "disk_mb": limits.disk_mb,
+                   "max_processes": limits.max_processes, "run_timeout_s": run_timeout_s, "executor": executor},
+        "sandbox": {"kind": res.enforcement.get("sandbox", "landlock"), "status": res.status, "reason": res.reason,
+                    "wall_s": round(res.wall_s, 3), "enforcement": res.enforcement},
+        "training_budget": BUDGET_NOTE,
+        "wall_time_over_allowance": _over_allowance(records, tier_obj),
         "versions": package_versions(),
         "git_commit": git_commit(),
         "manifest_hash": manifest_hash(),
@@ -337,31 +381,70 @@ def _submit(agent_ref: str, name: str, tier_obj: Any, tasks: list[str], seeds: S
         "results": records,
         "results_sha256": results_sha256(records),
     }
+    if key is not None:
+        meta["signature"] = sign(meta, key)
     (staging / "metadata.json").write_text(json.dumps(meta, indent=1, sort_keys=True, allow_nan=False) + "\n",
                                            encoding="utf-8")
-    if not keep_run_dir:
-        shutil.rmtree(run_dir, ignore_errors=True)
+    if keep_run_dir:
+        copy_regular_files(run_dir, staging / "run-files", KEEP_RUN_CAP_BYTES)
+    shutil.rmtree(run_dir, ignore_errors=True)
     if folder.exists():
         shutil.rmtree(folder)
     shutil.move(str(staging), str(folder))
     folder.chmod(0o755)  # mkdtemp made it private
     staging.mkdir()  # for the caller's cleanup
+    with Ledger(ledger_path) as book:
+        book.record(name, records, "submit")
     sub = Submission(name, "accepted", "", folder, meta, records, res)
     if render:
         from .leaderboard import render_leaderboard
 
-        sub.rendered = render_leaderboard(store if store is not None else out, out)
+        sub.rendered = render_leaderboard(store if store is not None else out, out, ledger=ledger_path, key=key)
     return sub
 
 
+def _over_allowance(records: Sequence[Mapping[str, Any]], tier_obj: Any) -> list[str]:
+    """The runs whose wall time passed the tier's allowance (`Tier.run_wall_s`), in words."""
+    return [f"{r.get('task_id')}[{r.get('index')}] seed {r.get('seed')}: {float(r['wall_s']):.0f} s > "
+            f"{tier_obj.run_wall_s:g} s" for r in records
+            if isinstance(r.get("wall_s"), (int, float)) and float(r["wall_s"]) > tier_obj.run_wall_s]
+
+
 def _keep_logs(run_dir: Path, logs: Path) -> None:
+    """Publish the harness's own captures of the agent's stdout and stderr: regular files, capped, no links."""
     logs.mkdir(parents=True, exist_ok=True)
     for name in ("stdout.log", "stderr.log"):
-        if (run_dir / name).exists():
-            shutil.copy2(run_dir / name, logs / name)
-    for log in (run_dir / "logs").glob("*") if (run_dir / "logs").is_dir() else []:
-        if log.is_file():
-            shutil.copy2(log, logs / log.name)
+        data = read_capped(run_dir / name, LOG_CAP_BYTES + 4096)
+        if data is not None:
+            (logs / name).write_bytes(data)
+
+
+def copy_regular_files(src: Path, dst: Path, cap_bytes: int) -> list[str]:
+    """Copy the regular files under `src` into `dst` up to `cap_bytes` in all, never following a link;
+    returns what was left out. For `keep_run_dir`: what an agent left is copied as data, nothing more."""
+    import stat
+
+    left_out: list[str] = []
+    room = int(cap_bytes)
+    for dirpath, dirnames, filenames in os.walk(src, followlinks=False):
+        for fname in sorted(filenames):
+            path = Path(dirpath) / fname
+            try:
+                st = os.lstat(path)
+            except OSError:
+                continue
+            if not stat.S_ISREG(st.st_mode) or st.st_size > room:
+                left_out.append(str(path.relative_to(src)))
+                continue
+            data = read_capped(path, room)
+            if data is None:
+                left_out.append(str(path.relative_to(src)))
+                continue
+            target = dst / path.relative_to(src)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(data)
+            room -= len(data)
+    return left_out
 
 
 # verify -------------------------------------------------------------------------------------
@@ -402,41 +485,82 @@ def verify(
     limits: Limits | None = None,
     rerun: bool = True,
     keep_run_dir: bool = False,
+    ledger: str | Path | None = None,
+    key: bytes | None = None,
+    sandbox: str = "auto",
 ) -> VerifyResult:
-    """Check a submission folder: its results hash, its agent's source, and (with `rerun`) that
-    re-running it from its metadata reproduces its scores.
+    """Check a submission folder: its results hash, the ledger's record of it or its signature, its
+    agent's source, and (with `rerun`) that re-running it reproduces its scores.
 
+    The re-run uses `limits`, default the tier's (`tier_limits`): never the limits metadata.json
+    claims. `ledger`: the harness's ledger (default `DEFAULT_LEDGER` where it exists); `key`: the
+    maintainer's signing key (default `load_key()`). Without a re-run, a submission that neither
+    the ledger nor a valid signature vouches for is rejected: its hash alone proves nothing.
     Scores must match within `rtol` (default: 0 for an agent that overrides neither pretrain
     nor adapt, `VERIFY_RTOL_LEARNED` for a learned one) plus `atol`. Statuses, budget steps used
-    and curve steps must match exactly; the reason of a failed run is not compared.
+    and curve steps must match exactly; the reason of a failed run is not compared. A successful
+    re-run is recorded in the ledger (the leaderboard may then rank it).
     """
+    from .integrity import DEFAULT_LEDGER
+
     folder = Path(folder)
     meta_path = folder / "metadata.json"
     reasons: list[str] = []
     warnings: list[str] = []
+    checked: list[str] = []
+    unchecked: list[str] = []
     try:
         meta = json.loads(meta_path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        return VerifyResult(False, [f"cannot read {meta_path}: {exc}"], [], 0, rtol or 0.0)
-    results = meta.get("results")
+    except (OSError, ValueError, RecursionError) as exc:
+        return VerifyResult(False, [f"cannot read {meta_path}: {str(exc)[:300]}"], [], 0, rtol or 0.0)
+    results = meta.get("results") if isinstance(meta, dict) else None
     if not isinstance(results, list) or "results_sha256" not in meta:
         return VerifyResult(False, [f"{meta_path} has no results or no results_sha256"], [], 0, rtol or 0.0)
     if meta.get("status") != "accepted":
         reasons.append(f"the submission's status is {meta.get('status')!r}, not 'accepted'")
-    digest = results_sha256(results)
+    try:
+        digest = results_sha256(results)
+    except (TypeError, ValueError) as exc:
+        digest = f"(not computable: {exc})"
     if digest != meta["results_sha256"]:
         reasons.append(f"results hash mismatch: sha256 of the results is {digest}, metadata.json says "
                        f"{meta['results_sha256']} (the results were edited after submission)")
-    learned = (meta.get("agent") or {}).get("learned")
+    else:
+        checked.append("the results match their results_sha256 (metadata.json is consistent with itself)")
+    ledger_path = Path(ledger) if ledger is not None else (DEFAULT_LEDGER if DEFAULT_LEDGER.exists() else None)
+    key = key if key is not None else load_key()
+    book = Ledger(ledger_path) if ledger_path is not None else None
+    try:
+        entry = book.get(str(meta.get("name"))) if book is not None else None
+        vouched = standing(meta, ledger=book, key=key)
+    finally:
+        if book is not None:
+            book.close()
+    sig_ok, sig_why = check_signature(meta, key)
+    if entry is not None:
+        (checked if entry[0] == digest else reasons).append(
+            f"the ledger {ledger_path}: {'the results are the ones it recorded' if entry[0] == digest else 'its record of ' + repr(meta.get('name')) + ' has other results (sha256 ' + entry[0] + '): edited after the harness recorded them'}")
+    else:
+        unchecked.append("the ledger: " + (f"{ledger_path} has no record of {meta.get('name')!r}" if ledger_path
+                                           else "none given (--ledger) and runs/submissions.sqlite does not exist"))
+    if sig_ok is True:
+        checked.append(f"the maintainer's signature: {sig_why}")
+    elif sig_ok is False:
+        reasons.append(f"the maintainer's signature: {sig_why}")
+    else:
+        unchecked.append(f"the maintainer's signature: {sig_why}")
+    learned = (meta.get("agent") or {}).get("learned") if isinstance(meta.get("agent"), dict) else None
     tol = float(rtol) if rtol is not None else (0.0 if learned is False else VERIFY_RTOL_LEARNED)
     run_ref = meta.get("agent_run_ref") or meta.get("agent_ref")
-    extra = [str(Path.cwd())]
+    extra: list[str] = [] if meta.get("agent_kind") == "file" else [str(Path.cwd())]
     if meta.get("agent_kind") == "file":
         copy = folder / str(meta.get("agent_copy", ""))
         if not copy.is_file():
             reasons.append(f"the archived agent source {copy} is missing")
         elif _sha256_file(copy) != meta.get("agent_sha256"):
             reasons.append(f"the archived agent source {copy} does not match agent_sha256 (it was edited)")
+        else:
+            checked.append("the archived agent source matches agent_sha256")
         original = Path(str(meta.get("agent_file") or ""))
         if original.is_file():
             extra.insert(0, str(original.resolve().parent))
@@ -453,30 +577,50 @@ def verify(
     if meta.get("versions") != package_versions():
         warnings.append(f"versions differ from the submission's ({meta.get('versions')} vs {package_versions()}): "
                         "scores may legitimately differ")
-    if reasons or not rerun:
-        return VerifyResult(not reasons, reasons, warnings, 0, tol)
-    lim = meta.get("limits") or {}
-    limits = limits or Limits(memory_mb=int(lim.get("memory_mb", Limits.memory_mb)),
-                              timeout_s=float(lim.get("timeout_s", Limits.timeout_s)),
-                              cpu_s=lim.get("cpu_s"), file_size_mb=int(lim.get("file_size_mb", Limits.file_size_mb)))
+    if not rerun:
+        unchecked.append("that the scores are reproduced (no re-run)")
+        if not reasons and not vouched.verified:
+            reasons.append(f"not verified without a re-run: {vouched.how}; the results hash alone cannot show an "
+                           "edited score (it can be recomputed)")
+        return VerifyResult(not reasons, reasons, warnings, 0, tol, checked=checked, unchecked=unchecked)
+    if reasons:
+        return VerifyResult(False, reasons, warnings, 0, tol, checked=checked, unchecked=unchecked)
+    try:
+        limits = limits or tier_limits(str(meta.get("tier")))
+    except ValueError as exc:
+        return VerifyResult(False, [str(exc)], warnings, 0, tol, checked=checked, unchecked=unchecked)
+    lim = meta.get("limits") if isinstance(meta.get("limits"), dict) else {}
+    if lim and (lim.get("memory_mb"), lim.get("timeout_s")) != (limits.memory_mb, limits.timeout_s):
+        warnings.append(f"the submission ran under memory {lim.get('memory_mb')} MiB, wall clock "
+                        f"{lim.get('timeout_s')} s; the re-run uses the tier's: {limits.memory_mb} MiB, "
+                        f"{limits.timeout_s:g} s")
     work = Path(tempfile.mkdtemp(prefix="verify-", dir=folder))
     try:
         if meta.get("agent_kind") == "file":  # the archived copy, at the same place relative to the run folder
             shutil.copytree(folder / "agent", work / "agent")
+            (work / "agent").chmod(0o755)
+            for f in (work / "agent").iterdir():
+                f.chmod(0o644)
         _, records, load_error = _run(
             str(run_ref), meta["tasks"], meta["tier"], meta.get("seeds"), work / "run", limits,
-            float(lim.get("run_timeout_s", limits.timeout_s)), str(lim.get("executor", "local")), [], extra,
-            meta.get("indices"))
+            float(limits.timeout_s), "local", [], extra, meta.get("indices"), sandbox)
     finally:
         if not keep_run_dir:
             shutil.rmtree(work, ignore_errors=True)
     if load_error is not None:
         return VerifyResult(False, [f"the agent could not be loaded: {load_error['type']}: {load_error['message']}"],
-                            warnings, 0, tol)
+                            warnings, 0, tol, checked=checked, unchecked=unchecked, limits=limits)
     old = {(r["task_id"], int(r["index"]), int(r["seed"])): r for r in results}
     new = {(r["task_id"], int(r["index"]), int(r["seed"])): r for r in records}
-    for key in sorted(set(old) ^ set(new)):
-        reasons.append(f"{key[0]}[{key[1]}] seed {key[2]}: in {'the submission' if key in old else 'the re-run'} only")
-    for key in sorted(set(old) & set(new)):
-        reasons += _compare(old[key], new[key], tol, atol)
-    return VerifyResult(not reasons, reasons, warnings, len(set(old) & set(new)), tol, records)
+    for key_ in sorted(set(old) ^ set(new)):
+        reasons.append(f"{key_[0]}[{key_[1]}] seed {key_[2]}: in {'the submission' if key_ in old else 'the re-run'} "
+                       "only")
+    for key_ in sorted(set(old) & set(new)):
+        reasons += _compare(old[key_], new[key_], tol, atol)
+    if not reasons:
+        checked.append(f"{len(set(old) & set(new))} run(s) re-run under the tier's limits and reproduced")
+        if ledger_path is not None:
+            with Ledger(ledger_path) as book:
+                book.record(str(meta.get("name")), records, "verify")
+    return VerifyResult(not reasons, reasons, warnings, len(set(old) & set(new)), tol, records, checked=checked,
+                        unchecked=unchecked, limits=limits)
