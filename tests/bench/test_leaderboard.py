@@ -14,7 +14,9 @@ import pytest
 
 from uavbench.bench.html import selftest_verdict
 from uavbench.bench.leaderboard import PRIVILEGED_LABEL, build_boards, load_records, render_leaderboard
+from uavbench.bench.integrity import Ledger, sign
 from uavbench.bench.records import RunRecord
+from uavbench.bench.submission import results_sha256
 from uavbench.cli import main
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -77,12 +79,23 @@ def density_records() -> list[dict]:
     return out
 
 
-def write_submission(root: Path, name: str, js: list[float]) -> None:
+#: The maintainer's signing key of these tests (a real one lives outside every submission folder).
+TEST_KEY = b"test-signing-key"
+
+
+def write_submission(root: Path, name: str, js: list[float], *, key: bytes | None = TEST_KEY,
+                     wall_s: float = 1.0) -> dict:
+    """A submission folder as `submit` leaves it, signed with `key` (None: unsigned); returns its metadata."""
     folder = root / "submissions" / name
     folder.mkdir(parents=True)
-    results = [dict(record("learner", "uavbench/paper-v0", k // 2, k % 2, j), agent_ref="../agent/x.py:X")
-               for k, j in enumerate(js)]
-    (folder / "metadata.json").write_text(json.dumps({"name": name, "status": "accepted", "results": results}))
+    results = [dict(record("learner", "uavbench/paper-v0", k // 2, k % 2, j), agent_ref="../agent/x.py:X",
+                    wall_s=wall_s) for k, j in enumerate(js)]
+    meta = {"name": name, "status": "accepted", "results": results, "results_sha256": results_sha256(results),
+            "sandbox": {"kind": "bwrap"}}
+    if key is not None:
+        meta["signature"] = sign(meta, key)
+    (folder / "metadata.json").write_text(json.dumps(meta))
+    return meta
 
 
 def table_rows(md: str, section: int = 0) -> list[list[str]]:
@@ -103,7 +116,7 @@ def table_rows(md: str, section: int = 0) -> list[list[str]]:
 def board_dir(tmp_path):
     out = tmp_path / "leaderboards"
     write_submission(out, "my-sub", [5500.0, 5600.0, 5550.0, 5650.0])
-    paths = render_leaderboard(paper_records() + density_records(), out)
+    paths = render_leaderboard(paper_records() + density_records(), out, key=TEST_KEY)
     return out, paths
 
 
@@ -111,7 +124,9 @@ def test_markdown_sorted_by_j_with_cis(board_dir):
     out, paths = board_dir
     md = (out / "paper" / "LEADERBOARD.md").read_text()
     rows = table_rows(md)
-    assert [r[1] for r in rows] == ["tour", "my-sub (submission)", "greedy-max-aoi", "learner", "random"]
+    assert [r[1] for r in rows] == ["tour", "my-sub (submission) ‡", "greedy-max-aoi", "learner", "random"]
+    assert ("- ‡ my-sub (submission): sandbox bwrap; training budget self-reported (counted in the agent's own "
+            "process, which the agent controls)") in md
     means = []
     for r in rows:
         m = re.fullmatch(r"([\d.]+) \[([\d.]+), ([\d.]+)\]", r[3])
@@ -237,3 +252,64 @@ def test_the_harness_records_the_agents_training_note(tmp_path):
                            store=tmp_path / "r.sqlite", progress=False)
     notes = {r.agent: r.training_note for r in records}
     assert notes["cellpick"].startswith("imitation start") and notes["random"] == ""
+
+
+# Forged submissions ------------------------------------------------------------------------------
+def _ranked(out: Path) -> list[str]:
+    return [r[1] for r in table_rows((out / "paper" / "LEADERBOARD.md").read_text())]
+
+
+@pytest.mark.parametrize("anchor", ["signature", "ledger"])
+def test_a_score_edited_with_its_hash_recomputed_is_not_ranked(anchor, tmp_path):
+    """The forger edits J in metadata.json and recomputes results_sha256: neither the maintainer's
+    signature nor the harness's ledger vouches for it any more, so it is listed as not ranked."""
+    out = tmp_path / "lb"
+    meta = write_submission(out, "forged", [5500.0] * 4, key=TEST_KEY if anchor == "signature" else None)
+    ledger = None
+    if anchor == "ledger":
+        ledger = tmp_path / "submissions.sqlite"
+        with Ledger(ledger) as book:
+            book.record("forged", meta["results"], "submit")
+    kwargs = {"key": TEST_KEY} if anchor == "signature" else {"ledger": ledger}
+    render_leaderboard(paper_records(), out, plots=False, html=False, **kwargs)
+    assert "forged (submission) ‡" in _ranked(out)  # vouched for as filed
+    for rec in meta["results"]:
+        rec["metrics"]["J"] = 1.0
+    meta["results_sha256"] = results_sha256(meta["results"])
+    (out / "submissions" / "forged" / "metadata.json").write_text(json.dumps(meta))
+    render_leaderboard(paper_records(), out, plots=False, html=False, **kwargs)
+    assert not any(label.startswith("forged") for label in _ranked(out))
+    index = (out / "README.md").read_text()
+    assert "## Submissions not ranked" in index and "- `forged`:" in index
+    why = "the signature does not match" if anchor == "signature" else "its results differ from the ledger's"
+    assert why in index
+
+
+def test_the_ledger_not_metadata_json_gives_the_scores(tmp_path):
+    """A submission in the ledger is ranked from the ledger's records: metadata.json is not read for scores."""
+    out = tmp_path / "lb"
+    meta = write_submission(out, "honest", [5500.0] * 4, key=None)
+    with Ledger(tmp_path / "submissions.sqlite") as book:
+        book.record("honest", meta["results"], "submit")
+    render_leaderboard(paper_records(), out, plots=False, html=False, ledger=tmp_path / "submissions.sqlite")
+    row = next(r for r in table_rows((out / "paper" / "LEADERBOARD.md").read_text()) if r[1].startswith("honest"))
+    assert row[3].startswith("5500.0")
+
+
+def test_an_unsigned_submission_without_a_ledger_is_not_ranked(tmp_path):
+    out = tmp_path / "lb"
+    write_submission(out, "nobody-knows", [5500.0] * 4, key=None)
+    render_leaderboard(paper_records(), out, plots=False, html=False)
+    assert not any(label.startswith("nobody-knows") for label in _ranked(out))
+    assert "nothing vouches for its results" in (out / "README.md").read_text()
+
+
+def test_wall_time_over_the_tiers_allowance_is_marked_a_violation(tmp_path):
+    out = tmp_path / "lb"
+    write_submission(out, "slow", [5500.0] * 4, wall_s=301.0)  # smoke allows 300 s a run
+    render_leaderboard(paper_records(), out, plots=False, key=TEST_KEY)
+    md = (out / "paper" / "LEADERBOARD.md").read_text()
+    assert ("- ‡ slow (submission): sandbox bwrap; training budget self-reported (counted in the agent's own "
+            "process, which the agent controls); **violation**: 4 runs over the tier's wall-time allowance of "
+            "300 s (longest 301 s)") in md
+    assert 'title="sandbox bwrap' in (out / "paper" / "index.html").read_text()

@@ -55,25 +55,37 @@ def test_submit_then_verify_the_example(reference, tmp_path, capsys):
     assert not (folder / "run").exists() and (folder / "logs" / "stderr.log").exists()
     # the leaderboard was re-rendered with the submission, marked, beside the references
     md = (out / "grid" / "LEADERBOARD.md").read_text()
-    assert "| nearest-stale (submission) | no |" in md and "| greedy-max-aoi |" in md
+    assert "| nearest-stale (submission) ‡ | no |" in md and "| greedy-max-aoi |" in md
     assert _store_state(store) == before
-    if landlock_abi() > 0:
+    kind = meta["sandbox"]["kind"]
+    assert kind in ("bwrap", "landlock") and meta["sandbox"]["enforcement"]["sandbox"] == kind
+    assert f"sandbox {kind}; training budget self-reported" in md
+    if kind == "landlock" and landlock_abi() > 0:
         assert "only under" in meta["sandbox"]["enforcement"]["writes"]
+    ledger = store.with_name("submissions.sqlite")  # the harness's record, beside the store, outside the folder
 
-    assert main(["verify", str(folder)]) == 0
-    assert "1 run(s) reproduced" in capsys.readouterr().out
+    assert main(["verify", str(folder), "--ledger", str(ledger)]) == 0
+    printed = capsys.readouterr().out
+    assert "1 run(s) reproduced" in printed and "checked: the ledger" in printed
 
     # a results file edited by hand: the hash no longer matches
     edited = json.loads((folder / "metadata.json").read_text())
     edited["results"][0]["metrics"]["J"] -= 500.0
     (folder / "metadata.json").write_text(json.dumps(edited, indent=1))
-    res = verify(folder, rerun=False)
+    res = verify(folder, rerun=False, ledger=ledger)
     assert not res.ok and "results hash mismatch" in res.reasons[0]
-    assert main(["verify", str(folder), "--no-rerun"]) == 1
-    # ... and with the hash recomputed too, the re-run gives the edit away
+    assert main(["verify", str(folder), "--no-rerun", "--ledger", str(ledger)]) == 1
+    # ... with the hash recomputed too: the ledger gives it away without a re-run, and says what it did not check
     edited["results_sha256"] = results_sha256(edited["results"])
     (folder / "metadata.json").write_text(json.dumps(edited, indent=1))
-    res = verify(folder)
+    res = verify(folder, rerun=False, ledger=ledger)
+    assert not res.ok and any("edited after the harness recorded them" in r for r in res.reasons), res.reasons
+    assert "that the scores are reproduced (no re-run)" in res.unchecked
+    # ... without a ledger or a key nothing vouches for it: rejected, not accepted on its hash
+    res = verify(folder, rerun=False, ledger=tmp_path / "empty-ledger.sqlite")
+    assert not res.ok and "the results hash alone cannot show an edited score" in res.reasons[0]
+    # ... and the re-run gives the edit away
+    res = verify(folder, ledger=tmp_path / "empty-ledger.sqlite")
     assert not res.ok and any("metrics.J" in r for r in res.reasons), res.reasons
 
 
@@ -170,7 +182,10 @@ def test_bad_submissions(kind, reference, tmp_path):
     assert (other / "metadata.json").read_text() == '{"status": "accepted", "results": []}'
     folder = out / "submissions" / f"bad-{kind}"
     if kind == "writes_outside":
-        if landlock_abi() > 0:  # the write is refused: the run fails, nothing is written outside
+        if sub.sandbox.enforcement.get("sandbox") == "bwrap":  # the host is not there: read-only, or missing
+            assert sub.status == "accepted" and sub.records[0]["status"] == "failed"
+            assert "Read-only file system" in sub.records[0]["reason"], sub.records[0]["reason"]
+        elif landlock_abi() > 0:  # the write is refused: the run fails, nothing is written outside
             assert sub.status == "accepted" and sub.records[0]["status"] == "failed"
             assert "PermissionError" in sub.records[0]["reason"]
         else:  # the after-check sees the write and rejects the submission

@@ -237,6 +237,8 @@ def changed_paths(before: dict[str, tuple[int, int]], after: dict[str, tuple[int
 # The parent side --------------------------------------------------------------------------------
 #: The sandboxes `spawn_sandboxed` knows: "auto" is bwrap where it works, else landlock.
 SANDBOXES = ("auto", "bwrap", "landlock")
+#: An environment variable that picks the sandbox where "auto" is asked for (e.g. to try the fallback).
+SANDBOX_ENV = "UAVBENCH_SANDBOX"
 
 
 class SandboxUnavailable(ValueError):
@@ -244,9 +246,16 @@ class SandboxUnavailable(ValueError):
 
 
 def choose_sandbox(sandbox: str = "auto", python: str = sys.executable) -> tuple[str, str]:
-    """(kind, note): the sandbox that will run ("bwrap" or "landlock") and, for a fallback, why."""
+    """(kind, note): the sandbox that will run ("bwrap" or "landlock") and, for a fallback, why.
+
+    "auto" takes $UAVBENCH_SANDBOX when it is set, else bwrap where `bwrap_status` says it works;
+    "bwrap" where it does not is a `SandboxUnavailable` error."""
     if sandbox not in SANDBOXES:
         raise ValueError(f"sandbox must be one of {SANDBOXES}, got {sandbox!r}")
+    if sandbox == "auto" and os.environ.get(SANDBOX_ENV, "auto") != "auto":
+        sandbox = os.environ[SANDBOX_ENV]
+        if sandbox not in SANDBOXES:
+            raise ValueError(f"${SANDBOX_ENV} must be one of {SANDBOXES}, got {sandbox!r}")
     if sandbox == "landlock":
         return "landlock", "chosen (sandbox='landlock')"
     if sys.platform != "linux":
@@ -435,8 +444,10 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
     and why is in `.isolation`). The child applies Landlock (unless `landlock=False`), sends a
     hello frame with what it enforced and serves the agent (`agent_server.serve`); its stdout
     and stderr go, capped (logcap.py), to `run_dir`/stdout.log and stderr.log. `extra_paths`
-    (the agent's folders) are put on its sys.path once it is restricted; they and `readable` (the
-    agent's own file or package) are what bwrap binds read-only besides Python and uavbench.
+    (the agent's folders) are put on its sys.path once it is restricted; with bwrap, `readable` (the
+    folder of the agent's archived file, or its package) is all that is bound of them, read-only,
+    besides Python, the installed packages and uavbench: a folder the agent came from may hold
+    anything (the leaderboard, a key file).
     """
     from .bwrap import JOB_PATH, NUMBA_SEED_PATH, BwrapSpec, bwrap_argv, fresh_uid, readable_paths
     from .logcap import CappedLog
@@ -465,7 +476,7 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
     job_path.write_text(json.dumps(job, indent=1, sort_keys=True), encoding="utf-8")
     command = [python, "-c", bootstrap_code()]
     if kind == "bwrap":
-        spec = BwrapSpec(run_dir, int(limits.disk_mb) * _MB, readable_paths(python, [*extra_paths, *readable]), env,
+        spec = BwrapSpec(run_dir, int(limits.disk_mb) * _MB, readable_paths(python, readable), env,
                          binds=[(job_path, JOB_PATH), (run_dir / ".numba-seed", NUMBA_SEED_PATH)],
                          as_root=uid is not None)
         argv, child_env = bwrap_argv(spec, [*command, JOB_PATH]), {"PATH": "/usr/bin:/bin"}
