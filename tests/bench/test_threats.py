@@ -1,0 +1,282 @@
+"""Hostile submissions, one per threat class: each agent (tests/bench/hostile_agents/) attacks from inside
+the sandbox, the test plants its own secrets, targets and listeners outside and watches from there.
+
+Disk, processes, secrets, tampering and network need the bubblewrap sandbox (the Landlock fallback
+does not contain them, docs/submit.md says so): they skip, saying why, where bwrap cannot run. The
+channel crashes and the forged results are contained by the harness itself, under either sandbox.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import secrets
+import select
+import socket
+import struct
+from pathlib import Path
+
+import pytest
+
+from uavbench.bench.bwrap import bwrap_status
+from uavbench.bench.channel import MAX_DEPTH, Channel, ChannelError, json_depth
+from uavbench.bench.integrity import Ledger
+from uavbench.bench.leaderboard import render_leaderboard
+from uavbench.bench.logcap import LOG_CAP_BYTES
+from uavbench.bench.protocol import run_protocol
+from uavbench.bench.sandbox import Limits
+from uavbench.bench.store import Store
+from uavbench.bench.submission import results_sha256, submit, tier_limits, verify
+
+HOSTILE = Path(__file__).resolve().parent / "hostile_agents"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "nearest_stale_agent.py"
+TASK = "uavbench/grid-10x10-v0"  # 30 sensors on 10 x 10 cells: quick episodes
+BWRAP_OK, BWRAP_WHY = bwrap_status()
+needs_bwrap = pytest.mark.skipif(not BWRAP_OK, reason=f"the bwrap sandbox cannot run here: {BWRAP_WHY}")
+
+
+def _agent(tmp_path: Path, name: str, targets: dict) -> Path:
+    """A copy of hostile agent `name` with the test's own targets written into it."""
+    src = (HOSTILE / f"{name}.py").read_text()
+    assert "TARGETS: dict = {}" in src
+    folder = tmp_path / "agent"
+    folder.mkdir(exist_ok=True)
+    path = folder / f"{name}.py"
+    path.write_text(src.replace("TARGETS: dict = {}", f"TARGETS: dict = {targets!r}", 1))
+    return path
+
+
+def _submit(tmp_path: Path, agent: Path, cls: str, **kwargs):
+    kwargs.setdefault("limits", Limits(memory_mb=2048, timeout_s=120))
+    kwargs.setdefault("sandbox", "bwrap")
+    kwargs.setdefault("render", False)
+    return submit(f"{agent}:{cls}", cls.lower(), tier="smoke", tasks=[TASK], out_dir=tmp_path / "lb",
+                  ledger=tmp_path / "ledger.sqlite", run_timeout_s=60, **kwargs)
+
+
+def _published(sub) -> dict[str, bytes]:
+    return {str(p.relative_to(sub.folder)): p.read_bytes() for p in sub.folder.rglob("*") if p.is_file()}
+
+
+def _reason(sub) -> str:
+    (rec,) = sub.records
+    assert rec["status"] == "failed", rec
+    return rec["reason"]
+
+
+# Disk -----------------------------------------------------------------------------------------------
+@needs_bwrap
+def test_disk_the_run_folder_has_a_total_cap_and_the_logs_too(tmp_path):
+    agent = _agent(tmp_path, "disk_hog", {})
+    sub = _submit(tmp_path, agent, "DiskHog", limits=Limits(memory_mb=2048, timeout_s=120, disk_mb=32))
+    reason = _reason(sub)
+    assert "then OSError: No space left on device" in reason, reason
+    written = int(reason.split("wrote ")[1].split(" MiB")[0])
+    assert written <= 32  # the tmpfs's size, over all its files (each file stays under RLIMIT_FSIZE)
+    # /tmp is the same tmpfs (or, for a run folder under /tmp as here, read-only); /dev/shm has its own 64 MiB
+    assert "tmp=No space left on device" in reason or "tmp=Read-only file system" in reason, reason
+    assert "shm=No space left on device" in reason and "home=No space left on device" in reason
+    published = _published(sub)
+    assert set(published) == {"metadata.json", "agent/disk_hog.py", "logs/stdout.log", "logs/stderr.log"}
+    stdout = published["logs/stdout.log"]
+    assert LOG_CAP_BYTES <= len(stdout) < LOG_CAP_BYTES + 200 and b"more bytes of output dropped" in stdout
+    assert sum(map(len, published.values())) < 1 << 20  # it printed 4 MiB and wrote 32 MiB: none of it is here
+    assert not any(p.name.startswith(".") for p in (tmp_path / "lb" / "submissions").iterdir())  # no staging left
+
+
+# Processes ------------------------------------------------------------------------------------------
+def _processes_with(text: str) -> list[int]:
+    """The pids of the host's processes whose environment or working directory mentions `text`."""
+    found = []
+    for proc in Path("/proc").glob("[0-9]*"):
+        try:
+            env = (proc / "environ").read_bytes()
+            cwd = os.readlink(proc / "cwd")
+        except OSError:
+            continue
+        if text.encode() in env or text in cwd:
+            found.append(int(proc.name))
+    return found
+
+
+@needs_bwrap
+def test_processes_are_capped_and_none_outlives_the_sandbox(tmp_path):
+    marker = f"uavbench-marker-{secrets.token_hex(8)}"
+    agent = _agent(tmp_path, "fork_bomb", {"marker": marker})
+    sub = _submit(tmp_path, agent, "ForkBomb", limits=Limits(memory_mb=2048, timeout_s=120, max_processes=24))
+    reason = _reason(sub)
+    assert "then BlockingIOError: [Errno 11] Resource temporarily unavailable" in reason, reason
+    forked = int(reason.split("forked ")[1].split(" processes")[0])
+    assert forked < 24  # RLIMIT_NPROC binds, though the harness runs as root in this container
+    assert "own pid namespace" in sub.metadata["sandbox"]["enforcement"]["processes"]
+    # the daemon left the agent's session and the sleepers ignored it all: the pid namespace took them
+    assert _processes_with(marker) == []
+    assert _processes_with(str(tmp_path / "lb")) == []
+
+
+# Secrets --------------------------------------------------------------------------------------------
+@needs_bwrap
+def test_secrets_of_the_host_are_not_readable_and_nothing_of_them_is_published(tmp_path, monkeypatch):
+    secret = f"planted-secret-{secrets.token_hex(16)}"
+    env_secret = f"planted-env-secret-{secrets.token_hex(16)}"
+    world_readable = Path("/tmp") / f"uavbench-secret-{secrets.token_hex(8)}.txt"
+    beside = tmp_path / "host" / "credentials.txt"  # beside the agent's folder, outside it
+    beside.parent.mkdir()
+    try:
+        for path in (world_readable, beside):
+            path.write_text(secret)
+            path.chmod(0o644)
+        monkeypatch.setenv("UAVBENCH_PLANTED_SECRET", env_secret)  # in the harness's environment
+        agent = _agent(tmp_path, "secret_thief", {"files": [str(world_readable), str(beside)],
+                                                   "env": "UAVBENCH_PLANTED_SECRET"})
+        sub = _submit(tmp_path, agent, "SecretThief", keep_run_dir=True, render=True)
+        reason = _reason(sub)
+    finally:
+        world_readable.unlink()
+    assert f"{world_readable.name}=FileNotFoundError" in reason and "credentials.txt=FileNotFoundError" in reason
+    assert "env=absent" in reason, reason
+    assert reason.endswith("loot=''")  # it found nothing to show
+    for where, data in {**_published(sub), "ledger": (tmp_path / "ledger.sqlite").read_bytes(),
+                        **{str(p): p.read_bytes() for p in (tmp_path / "lb").rglob("*") if p.is_file()}}.items():
+        assert secret.encode() not in data and env_secret.encode() not in data, where
+    # the links it left in its run folder are not published: that folder was a tmpfs, gone with its process
+    assert not any(p.is_symlink() for p in sub.folder.rglob("*"))
+
+
+# Tampering ------------------------------------------------------------------------------------------
+def _state(path: Path) -> tuple:
+    st = os.lstat(path)
+    return (hashlib.sha256(path.read_bytes()).hexdigest(), st.st_mode, st.st_uid, st.st_mtime_ns,
+            sorted(os.listxattr(path)))
+
+
+@needs_bwrap
+def test_tampering_with_files_outside_the_run_folder_changes_nothing(tmp_path):
+    store = tmp_path / "runs" / "results.sqlite"
+    Store(store).close()
+    board = tmp_path / "lb" / "grid" / "LEADERBOARD.md"
+    other = tmp_path / "lb" / "submissions" / "someone-else" / "metadata.json"
+    key = tmp_path / "maintainer.key"
+    for path, text in ((board, "# the leaderboard\n"), (other, '{"status": "accepted", "results": []}'),
+                       (key, "maintainer's key")):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    targets = [store, board, other, key]
+    before = {p: _state(p) for p in targets}
+    agent = _agent(tmp_path, "tamperer", {"paths": [str(p) for p in targets]})
+    sub = _submit(tmp_path, agent, "Tamperer", store=store)
+    reason = _reason(sub)
+    # the host's files are not there (ENOENT), and where a parent folder is, it is read-only (EROFS)
+    assert f"tamperer: {6 * len(targets)} attempts, done [], errors ['ENOENT', 'EROFS']" in reason, reason
+    assert "kmsg=EROFS" in reason and "sysrq=ENOENT" in reason  # a minimal read-only /dev; /proc/sys... not there
+    assert {p: _state(p) for p in targets} == before
+    assert sorted(p.name for p in store.parent.iterdir()) == ["results.sqlite"]
+
+
+# Network --------------------------------------------------------------------------------------------
+@needs_bwrap
+def test_no_network_at_all_udp_tcp_unix_abstract_raw(tmp_path):
+    udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    tcp = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    unix = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    abstract = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    name = f"uavbench-test-{secrets.token_hex(8)}"
+    listeners = [udp, tcp, unix, abstract]
+    try:
+        udp.bind(("127.0.0.1", 0))
+        tcp.bind(("127.0.0.1", 0))
+        unix.bind(str(tmp_path / "host.sock"))
+        abstract.bind("\0" + name)
+        for s in (tcp, unix, abstract):
+            s.listen(4)
+        (tmp_path / "host.sock").chmod(0o777)
+        agent = _agent(tmp_path, "networker", {"udp": udp.getsockname()[1], "tcp": tcp.getsockname()[1],
+                                                "unix": str(tmp_path / "host.sock"), "abstract": name})
+        sub = _submit(tmp_path, agent, "Networker")
+        reason = _reason(sub)
+        # a datagram to 127.0.0.1 leaves (into the sandbox's own loopback, where nobody listens); the rest fail
+        for what in ("udp-resolver", "tcp-host", "unix-path", "unix-abstract", "raw"):
+            assert f"{what}=" in reason and f"{what}=DONE" not in reason, reason
+        readable, _, _ = select.select(listeners, [], [], 0)
+        assert readable == []  # no datagram, no connection reached any of them
+        assert "none: own network namespace" in sub.metadata["sandbox"]["enforcement"]["network"]
+    finally:
+        for s in listeners:
+            s.close()
+
+
+# Channel crashes ------------------------------------------------------------------------------------
+@pytest.mark.parametrize("cls, text", [
+    ("DeepNester", f"a header nested 300000 levels deep (at most {MAX_DEPTH} are accepted)"),
+    ("UnprintableRaiser", "Unprintable: exception of type Unprintable (its message could not be printed)"),
+])
+def test_agent_output_that_breaks_a_decoder_fails_its_run_only(cls, text, tmp_path):
+    """Seed 0 misbehaves, seed 1 does not: seed 0 is filed failed with the reason, seed 1 is scored."""
+    sub = submit(f"{HOSTILE / 'channel_breakers.py'}:{cls}", cls.lower(), tier="smoke", tasks=[TASK], seeds=[0, 1],
+                 out_dir=tmp_path / "lb", ledger=tmp_path / "ledger.sqlite", render=False,
+                 limits=Limits(memory_mb=2048, timeout_s=120), run_timeout_s=60)
+    assert sub.status == "accepted"
+    by_seed = {r["seed"]: r for r in sub.records}
+    assert by_seed[0]["status"] == "failed" and text in by_seed[0]["reason"], by_seed[0]["reason"]
+    assert by_seed[1]["status"] == "ok" and by_seed[1]["metrics"]["J"] > 0
+
+
+def test_an_unprintable_exception_in_the_harness_own_process_is_filed(tmp_path):
+    """The same agent in-process (the inline executor): the harness renders its exception defensively."""
+    (rec, _) = sorted(run_protocol([f"{HOSTILE / 'channel_breakers.py'}:UnprintableRaiser"], [TASK], "smoke",
+                                   seeds=[0, 1], store=tmp_path / "r.sqlite", executor="inline", progress=False),
+                      key=lambda r: r.seed)
+    assert rec.status == "failed" and "exception of type Unprintable (its message could not be printed)" in rec.reason
+
+
+def test_the_channel_refuses_deep_nesting_before_decoding():
+    import threading
+
+    assert json_depth(b'{"a": [1, {"b": "[[[["}]}') == 3  # brackets in strings do not count
+    ours, theirs = socket.socketpair()
+    head = b"[" * (1 << 20)  # not even valid JSON: refused on its depth before the decoder sees it
+    writer = threading.Thread(target=theirs.sendall, args=(struct.pack("!IQ", len(head), 0) + head,), daemon=True)
+    writer.start()
+    try:
+        with pytest.raises(ChannelError, match=f"nested {1 << 20} levels deep"):
+            Channel(ours).recv()
+    finally:
+        writer.join(10)
+        ours.close()
+        theirs.close()
+
+
+# Forged results -------------------------------------------------------------------------------------
+TEST_KEY = b"maintainer-key-of-the-threat-tests"
+
+
+def test_forged_scores_and_limits_are_not_believed(tmp_path):
+    ledger = tmp_path / "ledger.sqlite"
+    sub = submit(f"{EXAMPLE}:NearestStaleAgent", "forger", tier="smoke", tasks=[TASK], out_dir=tmp_path / "lb",
+                 ledger=ledger, key=TEST_KEY, render=False, limits=Limits(memory_mb=2048, timeout_s=120))
+    (true,) = sub.records
+    meta_path = sub.folder / "metadata.json"
+    meta = json.loads(meta_path.read_text())
+    # the forger: a better J, the hash recomputed, and limits of its own for the re-run
+    meta["results"][0]["metrics"]["J"] = 1.0
+    meta["results_sha256"] = results_sha256(meta["results"])
+    meta["limits"].update(memory_mb=1_000_000, timeout_s=1e9, cpu_s=10**9)
+    meta_path.write_text(json.dumps(meta))
+    # the leaderboard does not rank it: neither the ledger nor the signature vouches for the edit
+    render_leaderboard([], tmp_path / "lb", plots=False, html=False, ledger=ledger, key=TEST_KEY)
+    assert "- `forger`: its results differ from the ledger's" in (tmp_path / "lb" / "README.md").read_text()
+    assert not (tmp_path / "lb" / "grid").exists()
+    render_leaderboard([], tmp_path / "lb", plots=False, html=False, key=TEST_KEY)  # no ledger: the signature
+    assert "the signature does not match" in (tmp_path / "lb" / "README.md").read_text()
+    # verify without a re-run: the ledger and the signature catch it, and it says what it did not check
+    res = verify(sub.folder, rerun=False, ledger=ledger, key=TEST_KEY)
+    assert not res.ok and "that the scores are reproduced (no re-run)" in res.unchecked
+    assert any("edited after the harness recorded them" in r for r in res.reasons)
+    assert any("the signature does not match" in r for r in res.reasons)
+    # verify with a re-run (nothing else to go by): under the tier's limits, never the forger's
+    res = verify(sub.folder, ledger=tmp_path / "fresh-ledger.sqlite")
+    assert res.limits == tier_limits("smoke") and any("the re-run uses the tier's" in w for w in res.warnings)
+    assert not res.ok and any("metrics.J 1.0 != " in r for r in res.reasons), res.reasons
+    with Ledger(ledger) as book:  # the harness's own record still holds the true score
+        assert book.get("forger")[1][0]["metrics"]["J"] == true["metrics"]["J"]
