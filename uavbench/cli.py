@@ -353,7 +353,7 @@ def _submit(args: argparse.Namespace) -> int:
     else:
         landlock = (f"writes confined to its run folder (Landlock ABI {enf['landlock_abi']})"
                     if enf.get("landlock_abi") else "writes not confined (no Landlock), checked afterwards")
-        confined = f"Landlock {enf.get('fallback', '')}: {landlock}; no pid or network namespace".replace("  ", " ")
+        confined = f"Landlock ({enf.get('fallback') or 'chosen'}): {landlock}; no pid or network namespace"
     print(f"  sandbox  {meta['sandbox']['wall_s']:.1f} s; {confined}; memory {meta['limits']['memory_mb']} MiB, "
           f"wall clock {meta['limits']['timeout_s']:g} s")
     print(f"  budget   {meta['training_budget']}")

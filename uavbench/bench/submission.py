@@ -259,6 +259,9 @@ def submit(
     tasks = list(tasks) if tasks else list(DEFAULT_TASKS)
     for task_id in tasks:
         task_spec(task_id)  # unknown ids: a ValueError with close matches
+    from .sandbox import choose_sandbox
+
+    choose_sandbox(sandbox)  # "bwrap" where it cannot run: refused before anything is made
     if isinstance(store, (str, Path)) and not Path(store).exists():
         raise ValueError(f"no results store, JSON file or leaderboard folder at {store} (--store is only read)")
     limits = limits or tier_limits(tier_obj.name)
