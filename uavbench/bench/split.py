@@ -190,6 +190,7 @@ def run_split(agent_ref: str, tasks: Sequence[str], tier: str, *, run_dir: Path,
         try:
             first = connect()
             enforcement = {**first.enforcement, **first.child.isolation}
+            enforcement.update({"fallback": note} if kind == "landlock" else {"bwrap": note})  # why, as chosen here
             info = first.describe(agent_ref)
         except AgentError as exc:
             assert first is not None
