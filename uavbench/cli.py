@@ -374,9 +374,10 @@ def _submit(args: argparse.Namespace) -> int:
 def add_submit_command(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "submit", help="run a third-party agent in the sandbox and file it on the leaderboard",
-        description="Run the protocol on AGENT, the agent in a sandboxed process (memory, CPU and wall-clock limits, "
-                    "writes confined to its run folder where Linux allows) and its evaluations and scores in this "
-                    "one, write leaderboards/submissions/NAME/ and "
+        description="Run the protocol on AGENT, the agent in a sandboxed process (bubblewrap: own pid and network "
+                    "namespaces, a read-only host, a size-capped run folder, a process cap; Landlock where bubblewrap "
+                    "cannot run, said so; memory, CPU and wall-clock limits) and its evaluations and scores in this "
+                    "one, write leaderboards/submissions/NAME/, record the scores in the ledger and "
                     "re-render the leaderboard. Exit status: 0 all runs ok, 1 filed with failed runs, 2 rejected. "
                     "See docs/submit.md.")
     p.add_argument("agent", metavar="AGENT", help="path/to/file.py:Class, package.module:Class or an entry point name")

@@ -2,35 +2,50 @@
 
     >>> child = spawn_sandboxed(run_dir, Limits(memory_mb=4096, timeout_s=1800))
     >>> host = RemoteHost(child, ...)      # remote.py: the harness drives the agent over child.sock
+    >>> child.kind, child.isolation        # "bwrap" or "landlock", and what it arranged, in words
 
-The child is `python -m uavbench.bench.sandbox JOB.json`, started in its own session; it
+The child is `python -c <sandbox_boot bootstrap> JOB.json`, started in its own session; it
 holds the agent only (`agent_server.py`): the protocol, the evaluation simulator, the scores
-and the records stay in the harness's process (split.py). It runs with
+and the records stay in the harness's process (split.py). Two sandboxes (`choose_sandbox`):
 
-  enforced (Linux)
-    * RLIMIT_AS (address space, `memory_mb`): an allocation beyond it fails (MemoryError);
-    * RLIMIT_CPU (`cpu_s`): SIGXCPU, then SIGKILL 5 s later;
-    * RLIMIT_FSIZE (`file_size_mb`) and RLIMIT_CORE = 0;
-    * a wall-clock limit (`timeout_s`, kept by the harness): the whole session is killed;
+  bwrap (bubblewrap, bwrap.py; where it is installed and namespaces work: the default)
+    * own pid namespace: nothing outlives the sandbox; own network namespace: loopback only
+      (no TCP, UDP, raw or host Unix socket reaches out; abstract sockets are its own); own
+      IPC and UTS namespaces; no capabilities; a new session;
+    * a root file system of read-only binds (the system's /usr, the linker's /etc files,
+      Python, the installed packages, uavbench, the agent's archived file or its package),
+      a new /proc, a minimal read-only /dev; nothing else of the host is there;
+    * the run folder is a tmpfs of `disk_mb` (the only writable place but /dev/shm, 64 MiB):
+      the total size is capped, and what the agent leaves there is gone with its process;
+    * a cleared environment (only the sandbox's own variables);
+    * at most `max_processes` processes and threads (RLIMIT_NPROC, under an unprivileged uid:
+      a fresh one when the harness is root, the harness's own in a user namespace otherwise);
+  landlock (the fallback, recorded as such with the reason)
     * where the kernel has Landlock (Linux >= 5.13; checked at run time, sent in the hello):
       no file may be created, written, removed or renamed outside the run folder (except
       /dev/null-like devices and /dev/shm, which Python's multiprocessing needs), no TCP
       bind/connect (Landlock ABI >= 4), and no signal to processes outside the sandbox
       (ABI >= 6); a Landlock-restricted process cannot ptrace one outside. Reading is not
-      restricted.
-  arranged, not enforced
-    * cwd = the run folder, HOME and TMPDIR (and the XDG, matplotlib and Numba cache folders)
-      inside it, PYTHONDONTWRITEBYTECODE=1, umask 077, a minimal environment; it dies with
-      the harness (PR_SET_PDEATHSIG);
-  checked afterwards (by the caller, `snapshot` / `changed_paths`)
-    * the watched folders (the leaderboard folder, the results store, the agent's folder) are
-      compared before and after: a file created, changed or removed there rejects the submission.
+      restricted; nor are UDP, raw and Unix sockets, the number of processes, or the run
+      folder's total size; a process that leaves the session can outlive it.
 
-Not enforced: the child runs as the current user (no separate uid, no container, no seccomp);
-without Landlock it can write wherever that user can (only the watched folders are checked)
-and, where the kernel's Yama setting allows, ptrace the harness; UDP and Unix-socket
-networking are not blocked; CPU threads are not capped (the environment asks for one
-thread per BLAS/OpenMP pool).
+  both
+    * RLIMIT_AS (address space, `memory_mb`, per process): an allocation beyond it fails
+      (MemoryError); RLIMIT_CPU (`cpu_s`): SIGXCPU, then SIGKILL 5 s later; RLIMIT_FSIZE
+      (`file_size_mb`) and RLIMIT_CORE = 0; a wall-clock limit (`timeout_s`, kept by the
+      harness): the whole session is killed;
+    * stdout and stderr go through pipes into capped logs (logcap.py): the agent never holds
+      a file of the harness's;
+    * cwd = the run folder (not on sys.path), HOME and TMPDIR (and the XDG, matplotlib and
+      Numba cache folders) inside it, PYTHONDONTWRITEBYTECODE=1, umask 077; the agent's
+      folders join sys.path only after the restrictions are in place;
+  checked afterwards (by the caller, `snapshot` / `changed_paths`)
+    * the watched folders (the leaderboard folder, the results store, the agent's file, the
+      ledger) are compared before and after: a change rejects the submission.
+
+Not enforced by either: a memory total over the sandbox's processes (RLIMIT_AS is per
+process; the tmpfs run folder is memory too), CPU threads (the environment asks for one per
+BLAS/OpenMP pool), and no seccomp filter: a kernel bug is still an escape.
 """
 
 from __future__ import annotations
