@@ -16,7 +16,7 @@ import pytest
 from uavbench.bench.channel import Channel, ChannelError, Opaque
 from uavbench.bench.protocol import run_protocol
 from uavbench.bench.remote import checked_actions
-from uavbench.bench.sandbox import Limits
+from uavbench.bench.sandbox import Limits, harness_dir
 from uavbench.bench.split import run_split
 from uavbench.core.dynamics import BatchedSim
 from uavbench.tasks import make_task
@@ -66,7 +66,7 @@ def test_a_forging_agent_gets_its_true_score(tmp_path, monkeypatch):
     assert split["status"] == "ok" and split["metrics"]["J"] > 1000
     assert {k: split[k] for k in SCORED} == {k: honest[k] for k in SCORED}
     # it did write its fake report (in its run folder: with bwrap a tmpfs gone with its process), to no effect
-    assert "forger: wrote result.json" in (tmp_path / "b" / "run" / "stdout.log").read_text()
+    assert "forger: wrote result.json" in (harness_dir(tmp_path / "b" / "run") / "stdout.log").read_text()
 
 
 @pytest.mark.parametrize("kind, status, text", [

@@ -42,7 +42,10 @@ class CappedLog:
 
     def _copy(self) -> None:
         flags = os.O_WRONLY | os.O_CREAT | os.O_APPEND | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
-        out = os.open(self.path, flags, 0o600)
+        try:
+            out = os.open(self.path, flags, 0o600)
+        except OSError:  # not a file we can append to (a link, say): the child's output is still drained
+            out = os.open(os.devnull, os.O_WRONLY)
         try:
             room = max(self.cap_bytes - os.fstat(out).st_size, 0)
             while True:

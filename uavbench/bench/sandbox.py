@@ -34,8 +34,8 @@ and the records stay in the harness's process (split.py). Two sandboxes (`choose
       (MemoryError); RLIMIT_CPU (`cpu_s`): SIGXCPU, then SIGKILL 5 s later; RLIMIT_FSIZE
       (`file_size_mb`) and RLIMIT_CORE = 0; a wall-clock limit (`timeout_s`, kept by the
       harness): the whole session is killed;
-    * stdout and stderr go through pipes into capped logs (logcap.py): the agent never holds
-      a file of the harness's;
+    * stdout and stderr go through pipes into capped logs (logcap.py) in the harness's own
+      folder beside the run folder (`harness_dir`): the agent never holds a file of the harness's;
     * cwd = the run folder (not on sys.path), HOME and TMPDIR (and the XDG, matplotlib and
       Numba cache folders) inside it, PYTHONDONTWRITEBYTECODE=1, umask 077; the agent's
       folders join sys.path only after the restrictions are in place;
@@ -60,13 +60,15 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
 __all__ = ["Limits", "SandboxResult", "SandboxedProcess", "spawn_sandboxed", "rlimits_of", "landlock_abi",
-           "restrict_writes", "snapshot", "changed_paths", "choose_sandbox", "SandboxUnavailable", "SANDBOXES"]
+           "restrict_writes", "snapshot", "changed_paths", "choose_sandbox", "SandboxUnavailable", "SANDBOXES",
+           "harness_dir"]
 
 _MB = 1024 * 1024
 
@@ -371,6 +373,7 @@ class SandboxedProcess:
     isolation: dict[str, Any] = field(default_factory=dict)
     """What the harness arranged (recorded in the submission; the child's own hello adds Landlock's part)."""
     logs: tuple[Any, ...] = ()
+    job_path: Path | None = None
 
     def kill(self) -> None:
         """SIGKILL the child's whole session (its own children too), reap it and close the socket."""
@@ -382,12 +385,14 @@ class SandboxedProcess:
         for log in self.logs:
             log.join(2.0)
         self.sock.close()
+        if self.job_path is not None:
+            self.job_path.unlink(missing_ok=True)
 
     def stderr_tail(self) -> str:
         """The end of what the child wrote to stderr (the capped log's own copy)."""
         if len(self.logs) > 1:
             return self.logs[1].tail()
-        return _tail(self.run_dir / "stderr.log")
+        return _tail(harness_dir(self.run_dir) / "stderr.log")
 
     def exit_reason(self, wait_s: float = 2.0) -> tuple[str, str]:
         """(status, reason) of a child that stopped answering: how it ended, as in `SandboxResult.status`."""
@@ -428,7 +433,7 @@ def _isolation(kind: str, note: str, limits: Limits, uid: int | None) -> dict[st
                           f"{', a fresh uid: the harness runs as root' if uid is not None else ', user namespace'})"),
             "network": "none: own network namespace (loopback only; no TCP, UDP, raw or host Unix sockets)",
             "files": ("read-only binds of /usr, the linker's /etc files, Python, the installed packages, uavbench "
-                      "and the agent's folder; nothing else of the host"),
+                      "and the agent's archived file (or package); nothing else of the host"),
             "writable": (f"only the run folder (a tmpfs of {limits.disk_mb} MiB; /tmp links into it) and /dev/shm "
                          f"(a tmpfs of {SHM_MB} MiB)"),
             "environment": "cleared; only the sandbox's own variables",
@@ -471,39 +476,42 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
     kind, note = choose_sandbox(sandbox, python)
     run_dir = Path(run_dir).resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
+    own = harness_dir(run_dir)
+    own.mkdir(mode=0o755, exist_ok=True)
     env = _child_env(run_dir, python, harness_pythonpath=kind != "bwrap")
     uid = fresh_uid() if kind == "bwrap" and os.geteuid() == 0 else None
     job: dict[str, Any] = {"kind": "agent-host", "run_dir": str(run_dir), "landlock": bool(landlock),
                            "extra_paths": [str(p) for p in extra_paths], "sandbox": kind}
+    seed = own / "numba-seed"
+    if not seed.is_dir():
+        _seed_numba_cache(seed)
     if kind == "bwrap":
-        seed = run_dir / ".numba-seed"
-        if not seed.is_dir():
-            _seed_numba_cache(seed)
         job.update(parent_pid=None, drop_to=uid, max_processes=int(limits.max_processes), numba_seed=NUMBA_SEED_PATH)
     else:
-        for d in RUN_DIRS:
-            (run_dir / d).mkdir(parents=True, exist_ok=True)
-        _seed_numba_cache(run_dir / "tmp" / "numba")
-        job.update(parent_pid=os.getpid())
+        job.update(parent_pid=os.getpid(), numba_seed=str(seed))
     ours, theirs = socket.socketpair()
     job["fd"] = theirs.fileno()
-    job_path = run_dir / "job.json"
-    job_path.write_text(json.dumps(job, indent=1, sort_keys=True), encoding="utf-8")
+    fd, name = tempfile.mkstemp(prefix="job-", suffix=".json", dir=own)
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        json.dump(job, fh, indent=1, sort_keys=True)
+    job_path = Path(name)
+    job_path.chmod(0o644)
     command = [python, "-c", bootstrap_code()]
     if kind == "bwrap":
         spec = BwrapSpec(run_dir, int(limits.disk_mb) * _MB, readable_paths(python, readable), env,
-                         binds=[(job_path, JOB_PATH), (run_dir / ".numba-seed", NUMBA_SEED_PATH)],
+                         binds=[(job_path, JOB_PATH), (seed, NUMBA_SEED_PATH)],
                          as_root=uid is not None)
         argv, child_env = bwrap_argv(spec, [*command, JOB_PATH]), {"PATH": "/usr/bin:/bin"}
     else:
         argv, child_env = [*command, str(job_path)], env
-    logs = (CappedLog(run_dir / "stdout.log"), CappedLog(run_dir / "stderr.log"))
+    logs = (CappedLog(own / "stdout.log"), CappedLog(own / "stderr.log"))
     try:
         proc = subprocess.Popen(argv, cwd="/", env=child_env, stdin=subprocess.DEVNULL, stdout=logs[0].write_fd,
                                 stderr=logs[1].write_fd, pass_fds=(theirs.fileno(),), preexec_fn=_preexec(limits),
                                 start_new_session=True)
     except BaseException:
         ours.close()
+        job_path.unlink(missing_ok=True)
         for log in logs:
             log.join(0.1)
         raise
@@ -512,7 +520,15 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
         for log in logs:
             log.started()
     return SandboxedProcess(proc, ours, run_dir, limits, kind=kind, isolation=_isolation(kind, note, limits, uid),
-                            logs=logs)
+                            logs=logs, job_path=job_path)
+
+
+def harness_dir(run_dir: str | Path) -> Path:
+    """The harness's own folder beside a run folder (`<run>.harness`): the captured logs (stdout.log,
+    stderr.log), the job files and the Numba cache's seed; never inside the run folder, where the
+    agent could replace a file by a link the harness would then write through."""
+    run_dir = Path(run_dir).resolve()
+    return run_dir.with_name(run_dir.name + ".harness")
 
 
 def rlimits_of(limits: Limits) -> dict[str, Any]:

@@ -38,12 +38,30 @@ def _drop_privileges(uid: int) -> None:
         raise OSError(f"could not switch to uid {uid}")
 
 
-def _copy_tree(src: Path, dst: Path) -> None:
-    for path in src.rglob("*"):
+def _real_dir(root: Path, rel: str | Path) -> Path:
+    """`root`/`rel` as a real folder: a link left on the way (by an earlier child, in the Landlock fallback,
+    where the run folder persists) is removed, so that nothing written here lands outside `root`."""
+    path = root
+    for part in Path(rel).parts:
+        path = path / part
+        if path.is_symlink() or (path.exists() and not path.is_dir()):
+            path.unlink()
+        path.mkdir(exist_ok=True)
+    return path
+
+
+def _copy_tree(src: Path, dst_root: Path, rel: str) -> None:
+    """Copy the regular files under `src` into `dst_root`/`rel`, through real folders and never through a link."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_NOFOLLOW", 0)
+    for path in sorted(src.rglob("*")):
         if path.is_file() and not path.is_symlink():
-            target = dst / path.relative_to(src)
-            target.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(path, target)
+            target_dir = _real_dir(dst_root, Path(rel) / path.parent.relative_to(src))
+            target = target_dir / path.name
+            if target.is_symlink():
+                target.unlink()
+            fd = os.open(target, flags, 0o600)
+            with os.fdopen(fd, "wb") as out, open(path, "rb") as fh:
+                shutil.copyfileobj(fh, out)
 
 
 def prepare(job: dict[str, Any]) -> None:
@@ -57,9 +75,9 @@ def prepare(job: dict[str, Any]) -> None:
         resource.setrlimit(resource.RLIMIT_NPROC, (n, n))
     run_dir = Path(job["run_dir"])
     for d in RUN_DIRS:
-        (run_dir / d).mkdir(parents=True, exist_ok=True)
+        _real_dir(run_dir, d)
     if job.get("numba_seed") and Path(job["numba_seed"]).is_dir():
-        _copy_tree(Path(job["numba_seed"]), run_dir / "tmp" / "numba")
+        _copy_tree(Path(job["numba_seed"]), run_dir, "tmp/numba")
     sys.path[:] = [p for p in sys.path if p not in ("", ".")]  # `-c` put the cwd first: not the run folder
     os.chdir(run_dir)
 

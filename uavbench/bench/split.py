@@ -29,8 +29,8 @@ from .loading import DescribedAgent
 from .progress import ProgressUI
 from .protocol import Job, _baselines, _indices, failure_record, run_job, run_protocol
 from .remote import AgentError, AgentProcessLost, RemoteHost
-from .sandbox import (Limits, SandboxResult, _isolation, _tail, changed_paths, choose_sandbox, rlimits_of, snapshot,
-                      spawn_sandboxed)
+from .sandbox import (Limits, SandboxResult, _isolation, _tail, changed_paths, choose_sandbox, harness_dir, rlimits_of,
+                      snapshot, spawn_sandboxed)
 from .store import Store
 from .tiers import get_tier
 
@@ -171,7 +171,7 @@ def run_split(agent_ref: str, tasks: Sequence[str], tier: str, *, run_dir: Path,
     db = Store(":memory:")
     try:
         _warm_baselines(db, tasks, tier, seeds, indices)
-        before = snapshot(watch, exclude=[run_dir])
+        before = snapshot(watch, exclude=[run_dir, harness_dir(run_dir)])
         t0 = time.monotonic()
         wall_deadline = t0 + limits.timeout_s
 
@@ -197,8 +197,9 @@ def run_split(agent_ref: str, tasks: Sequence[str], tier: str, *, run_dir: Path,
             first.close()
             error = {"stage": "load", "type": exc.type_name, "message": str(exc), "traceback": exc.remote_traceback}
             result = SandboxResult("error", f"load: {exc.type_name}: {exc}", None, time.monotonic() - t0,
-                                   {"error": error}, changed_paths(before, snapshot(watch, exclude=[run_dir])),
-                                   enforcement, _tail(run_dir / "stdout.log"), _tail(run_dir / "stderr.log"))
+                                   {"error": error}, changed_paths(before, snapshot(watch, exclude=[run_dir, harness_dir(run_dir)])),
+                                   enforcement, _tail(harness_dir(run_dir) / "stdout.log"),
+                                   _tail(harness_dir(run_dir) / "stderr.log"))
             return SplitRun(result, [], error)
         except AgentProcessLost as lost:
             first, early, broken = None, lost, f"{lost.reason} while loading the agent"
@@ -217,8 +218,9 @@ def run_split(agent_ref: str, tasks: Sequence[str], tier: str, *, run_dir: Path,
         output = {"agent": info or {"name": described.name, "privileged": described.privileged},
                   "lost": [lost.reason for lost in executor.losses]}
         result = SandboxResult(status, reason, None, wall, output,
-                               changed_paths(before, snapshot(watch, exclude=[run_dir])), enforcement,
-                               _tail(run_dir / "stdout.log"), _tail(run_dir / "stderr.log"))
+                               changed_paths(before, snapshot(watch, exclude=[run_dir, harness_dir(run_dir)])), enforcement,
+                               _tail(harness_dir(run_dir) / "stdout.log"),
+                                   _tail(harness_dir(run_dir) / "stderr.log"))
         return SplitRun(result, [r.to_dict() for r in records], None)
     finally:
         db.close()

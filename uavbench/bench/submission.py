@@ -51,7 +51,7 @@ from typing import Any, Mapping, Sequence
 
 from .integrity import Ledger, check_signature, ledger_beside, load_key, sign, standing
 from .logcap import LOG_CAP_BYTES, read_capped
-from .sandbox import Limits, SandboxResult
+from .sandbox import Limits, SandboxResult, harness_dir
 
 __all__ = [
     "Submission", "VerifyResult", "submit", "verify", "results_sha256", "canonical_json", "DEFAULT_TASKS",
@@ -344,7 +344,7 @@ def _submit(agent_ref: str, name: str, tier_obj: Any, tasks: list[str], seeds: S
     ledger_path = Path(ledger) if ledger is not None else ledger_beside(store)
     res, records, load_error = _run(run_ref, tasks, tier_obj.name, seeds, run_dir, limits, run_timeout_s, executor,
                                     _watch_list(out, store, info) + [ledger_path], extra, indices, sandbox)
-    _keep_logs(run_dir, staging / "logs")
+    _keep_logs(harness_dir(run_dir), staging / "logs")
     if load_error is not None:
         reason = f"the agent could not be loaded: {load_error['type']}: {load_error['message']}"
         return Submission(name, "rejected", reason, folder, {}, [], res)
@@ -391,6 +391,7 @@ def _submit(agent_ref: str, name: str, tier_obj: Any, tasks: list[str], seeds: S
     if keep_run_dir:
         copy_regular_files(run_dir, staging / "run-files", KEEP_RUN_CAP_BYTES)
     shutil.rmtree(run_dir, ignore_errors=True)
+    shutil.rmtree(harness_dir(run_dir), ignore_errors=True)
     if folder.exists():
         shutil.rmtree(folder)
     shutil.move(str(staging), str(folder))
@@ -413,11 +414,11 @@ def _over_allowance(records: Sequence[Mapping[str, Any]], tier_obj: Any) -> list
             if isinstance(r.get("wall_s"), (int, float)) and float(r["wall_s"]) > tier_obj.run_wall_s]
 
 
-def _keep_logs(run_dir: Path, logs: Path) -> None:
+def _keep_logs(own: Path, logs: Path) -> None:
     """Publish the harness's own captures of the agent's stdout and stderr: regular files, capped, no links."""
     logs.mkdir(parents=True, exist_ok=True)
     for name in ("stdout.log", "stderr.log"):
-        data = read_capped(run_dir / name, LOG_CAP_BYTES + 4096)
+        data = read_capped(own / name, LOG_CAP_BYTES + 4096)
         if data is not None:
             (logs / name).write_bytes(data)
 
