@@ -280,3 +280,69 @@ def test_forged_scores_and_limits_are_not_believed(tmp_path):
     assert not res.ok and any("metrics.J 1.0 != " in r for r in res.reasons), res.reasons
     with Ledger(ledger) as book:  # the harness's own record still holds the true score
         assert book.get("forger")[1][0]["metrics"]["J"] == true["metrics"]["J"]
+
+
+# What is published, without bwrap too ----------------------------------------------------------------
+def test_kept_run_files_are_regular_files_under_a_cap_never_links(tmp_path):
+    from uavbench.bench.submission import copy_regular_files
+
+    secret = tmp_path / "secret.txt"
+    secret.write_text("planted secret")
+    run = tmp_path / "run"
+    (run / "sub").mkdir(parents=True)
+    (run / "small.txt").write_text("ok")
+    (run / "sub" / "big.bin").write_bytes(b"x" * 5000)
+    (run / "link").symlink_to(secret)
+    (run / "sub" / "dirlink").symlink_to(tmp_path, target_is_directory=True)
+    os.mkfifo(run / "fifo")
+    left_out = copy_regular_files(run, tmp_path / "kept", cap_bytes=4096)
+    kept = sorted(str(p.relative_to(tmp_path / "kept")) for p in (tmp_path / "kept").rglob("*"))
+    assert kept == ["small.txt"]
+    assert sorted(left_out) == ["fifo", "link", "sub/big.bin", "sub/dirlink"]
+
+
+def test_a_captured_log_is_capped_and_never_written_through_a_link(tmp_path):
+    from uavbench.bench.logcap import CappedLog
+
+    log = CappedLog(tmp_path / "out.log", cap_bytes=1000)
+    os.write(log.write_fd, b"a" * 5000 + b"THE END")
+    log.join()
+    data = (tmp_path / "out.log").read_bytes()
+    assert data.startswith(b"a" * 1000) and b"4007 more bytes of output dropped" in data
+    assert log.tail().endswith("THE END")
+    target = tmp_path / "precious.txt"
+    target.write_text("keep me")
+    (tmp_path / "linked.log").symlink_to(target)
+    log = CappedLog(tmp_path / "linked.log")
+    os.write(log.write_fd, b"overwrite?")
+    log.join()
+    assert target.read_text() == "keep me" and log.tail() == "overwrite?"
+
+
+@needs_bwrap
+def test_sigkill_of_the_harness_leaves_no_sandboxed_process(tmp_path):
+    """`uavbench submit` killed while its agent hangs: bwrap's --die-with-parent ends the whole sandbox."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "lb"
+    agents = Path(__file__).parent / "engine_agents" / "bad_agents.py"
+    cmd = [sys.executable, "-m", "uavbench.cli", "submit", f"{agents}:HangingAgent", "--name", "hangs", "--tier",
+           "smoke", "--tasks", TASK, "--out", str(out), "--ledger", str(tmp_path / "ledger.sqlite"), "--sandbox",
+           "bwrap", "--no-render"]
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while not _processes_with(str(out)) and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.1)
+        assert _processes_with(str(out)), "the sandbox did not start"
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+    deadline = time.monotonic() + 30
+    while _processes_with(str(out)) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert _processes_with(str(out)) == []

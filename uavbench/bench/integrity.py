@@ -26,7 +26,6 @@ import hashlib
 import hmac
 import json
 import os
-import sqlite3
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -176,8 +175,8 @@ def standing(meta: Mapping[str, Any], *, ledger: Ledger | None, key: bytes | Non
         if entry[0] != own_hash:
             return Standing(name, False, f"its results differ from the ledger's ({ledger.path.name}): edited after "
                                          f"the harness recorded them")
-        return Standing(name, True, f"matches the records the harness {'computed' if entry[2] == 'submit' else 'reproduced'} "
-                                    f"(ledger {ledger.path.name})", entry[1])
+        made = "computed" if entry[2] == "submit" else "reproduced"
+        return Standing(name, True, f"matches the records the harness {made} (ledger {ledger.path.name})", entry[1])
     ok, why = check_signature(meta, key)
     if ok:
         return Standing(name, True, why, list(results))

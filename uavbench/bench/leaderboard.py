@@ -369,7 +369,8 @@ HEADER = [
 
 def _row_cells(i: int, row: AgentRow) -> list[str]:
     return [
-        str(i), row.label + (" ‡" if row.submission_note else ""), PRIVILEGED_LABEL if row.privileged else "no", _est(row.mean_J), _est(row.iqm_J),
+        str(i), row.label + (" ‡" if row.submission_note else ""), PRIVILEGED_LABEL if row.privileged else "no",
+        _est(row.mean_J), _est(row.iqm_J),
         _num(row.time_avg_aoi), _num(row.time_max_aoi), _num(row.zero_shot_J), _num(row.adapt_auc),
         _pct(row.gap), _est(row.normalized, 3), _est(row.prob_improvement, 2),
         str(row.runs), str(row.failures),

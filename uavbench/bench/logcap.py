@@ -67,7 +67,7 @@ class CappedLog:
             os.close(self._read_fd)
 
     def join(self, timeout_s: float = 5.0) -> None:
-        """Wait (at most `timeout_s`) for the child's output to end; a process that keeps the pipe open is not waited for."""
+        """Wait (at most `timeout_s`) for the child's output to end (not for a process that keeps the pipe open)."""
         self.started()
         self._thread.join(timeout_s)
 

@@ -471,7 +471,7 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
     """
     from .bwrap import JOB_PATH, NUMBA_SEED_PATH, BwrapSpec, bwrap_argv, fresh_uid, readable_paths
     from .logcap import CappedLog
-    from .sandbox_boot import RUN_DIRS, bootstrap_code
+    from .sandbox_boot import bootstrap_code
 
     kind, note = choose_sandbox(sandbox, python)
     run_dir = Path(run_dir).resolve()

@@ -196,8 +196,9 @@ def run_split(agent_ref: str, tasks: Sequence[str], tier: str, *, run_dir: Path,
             assert first is not None
             first.close()
             error = {"stage": "load", "type": exc.type_name, "message": str(exc), "traceback": exc.remote_traceback}
+            after = snapshot(watch, exclude=[run_dir, harness_dir(run_dir)])
             result = SandboxResult("error", f"load: {exc.type_name}: {exc}", None, time.monotonic() - t0,
-                                   {"error": error}, changed_paths(before, snapshot(watch, exclude=[run_dir, harness_dir(run_dir)])),
+                                   {"error": error}, changed_paths(before, after),
                                    enforcement, _tail(harness_dir(run_dir) / "stdout.log"),
                                    _tail(harness_dir(run_dir) / "stderr.log"))
             return SplitRun(result, [], error)
@@ -217,8 +218,8 @@ def run_split(agent_ref: str, tasks: Sequence[str], tier: str, *, run_dir: Path,
         enforcement.update(rlimits=rlimits_of(limits), wall_clock_s=limits.timeout_s)
         output = {"agent": info or {"name": described.name, "privileged": described.privileged},
                   "lost": [lost.reason for lost in executor.losses]}
-        result = SandboxResult(status, reason, None, wall, output,
-                               changed_paths(before, snapshot(watch, exclude=[run_dir, harness_dir(run_dir)])), enforcement,
+        after = snapshot(watch, exclude=[run_dir, harness_dir(run_dir)])
+        result = SandboxResult(status, reason, None, wall, output, changed_paths(before, after), enforcement,
                                _tail(harness_dir(run_dir) / "stdout.log"),
                                    _tail(harness_dir(run_dir) / "stderr.log"))
         return SplitRun(result, [r.to_dict() for r in records], None)

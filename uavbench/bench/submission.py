@@ -431,6 +431,7 @@ def copy_regular_files(src: Path, dst: Path, cap_bytes: int) -> list[str]:
     left_out: list[str] = []
     room = int(cap_bytes)
     for dirpath, dirnames, filenames in os.walk(src, followlinks=False):
+        left_out += [str((Path(dirpath) / d).relative_to(src)) for d in dirnames if os.path.islink(Path(dirpath) / d)]
         for fname in sorted(filenames):
             path = Path(dirpath) / fname
             try:
@@ -542,8 +543,11 @@ def verify(
             book.close()
     sig_ok, sig_why = check_signature(meta, key)
     if entry is not None:
-        (checked if entry[0] == digest else reasons).append(
-            f"the ledger {ledger_path}: {'the results are the ones it recorded' if entry[0] == digest else 'its record of ' + repr(meta.get('name')) + ' has other results (sha256 ' + entry[0] + '): edited after the harness recorded them'}")
+        if entry[0] == digest:
+            checked.append(f"the ledger {ledger_path}: the results are the ones it recorded")
+        else:
+            reasons.append(f"the ledger {ledger_path}: its record of {meta.get('name')!r} has other results (sha256 "
+                           f"{entry[0]}): edited after the harness recorded them")
     else:
         unchecked.append("the ledger: " + (f"{ledger_path} has no record of {meta.get('name')!r}" if ledger_path
                                            else "none given (--ledger) and runs/submissions.sqlite does not exist"))
