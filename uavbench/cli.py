@@ -140,9 +140,8 @@ def _num_text(value: Any, digits: int = 0) -> str:
 def _run(args: argparse.Namespace) -> int:
     from .agents import list_agents
     from .bench import get_tier, run_protocol, summarize
-    from .bench.progress import write_curves
-
     from .bench.loading import check_agent_refs
+    from .bench.progress import write_curves
     from .tasks import task_spec
 
     tier = get_tier(args.tier)
@@ -151,6 +150,15 @@ def _run(args: argparse.Namespace) -> int:
         task_spec(task_id)  # an unknown id: refused before anything runs, with close matches
     agents = args.agents or list_agents()
     check_agent_refs(agents)  # likewise: nothing is written to the store or the leaderboard
+    if args.resume_from:
+        from .bench.seeding import seed_store
+
+        try:
+            added = seed_store(args.store, args.resume_from)
+        except FileNotFoundError as exc:
+            raise ValueError(str(exc)) from None
+        print(f"resume: {added} committed record(s) from {', '.join(map(str, args.resume_from))} added to "
+              f"{args.store} (their cells are not run again)", file=sys.stderr)
     records = run_protocol(agents, tasks, tier.name, seeds=args.seeds, store=args.store, executor=args.executor,
                            workers=args.workers, timeout_s=args.timeout, memory_mb=args.memory_mb,
                            progress=not args.no_progress, indices=args.indices, address=args.address,
@@ -238,6 +246,10 @@ def add_run_command(subparsers: Any) -> None:
     run.add_argument("--out", type=Path, default=None,
                      help="folder for summary.json, curves.csv, tensorboard/ and leaderboards/ (default: the store's)")
     run.add_argument("--retry-failed", action="store_true", help="run failed cells again (ok and violations are kept)")
+    run.add_argument("--resume-from", nargs="+", type=Path, default=None, metavar="DIR",
+                     help="first copy the finished records committed in these leaderboard folders (e.g. leaderboards "
+                          "or leaderboards/density) into the store, so their cells are not run again (same code, "
+                          "configuration and seed only)")
     run.add_argument("--no-progress", action="store_true", help="no progress bars")
     run.add_argument("--json", action="store_true", help="print the leaderboard rows as JSON")
     run.add_argument("--allow-failures", action="store_true",
@@ -493,7 +505,8 @@ def add_leaderboard_command(subparsers: Any) -> None:
 
 def _plot(args: argparse.Namespace) -> int:
     from .bench.leaderboard import build_boards, load_records, load_submission_records
-    from .bench.plots import plot_adaptation, plot_aoi_vs_n, plot_scores
+    from .bench.plots import plot_adaptation, plot_along_axis, plot_scores
+    from .tasks.axis import family_axis
 
     source = _default_source(args.store, Path("leaderboards"))
     records = load_records(source)
@@ -504,27 +517,31 @@ def _plot(args: argparse.Namespace) -> int:
         boards = {f: b for f, b in boards.items() if f in set(args.family)}
     if not boards:
         raise ValueError(f"no records to plot in {source}")
-    kinds = {"scores": plot_scores, "adaptation": plot_adaptation, "aoi-vs-n": plot_aoi_vs_n}
+    kinds = {"scores": plot_scores, "adaptation": plot_adaptation, "along": plot_along_axis}
+    wanted = ["along" if k == "aoi-vs-n" else k for k in args.kind]
     for family, sections in boards.items():
         for board in sections:
-            for kind in (args.kind if args.kind != ["all"] else list(kinds)):
-                if kind == "aoi-vs-n" and family != "density" and args.kind == ["all"]:
+            for kind in (wanted if wanted != ["all"] else list(kinds)):
+                if kind == "along" and family_axis(family) is None:
+                    if wanted != ["all"]:
+                        print(f"{family}: a single variant, no axis to plot along", file=sys.stderr)
                     continue
-                path = kinds[kind](board, args.out / family / f"{kind.replace('-', '_')}_{board.slug}.png")
+                path = kinds[kind](board, args.out / family / f"{kind}_{board.slug}.png")
                 print(path)
     return 0
 
 
 def add_plot_command(subparsers: Any) -> None:
     p = subparsers.add_parser("plot", help="draw the leaderboard's plots only",
-                              description="Draw the scores, adaptation-curve and AoI-vs-N plots of every family.")
+                              description="Draw the scores, adaptation-curve and along-the-axis plots of every family.")
     p.add_argument("--store", default=None, help="results store, JSON file or leaderboard folder (default: "
                                                  "runs/results.sqlite if it exists, else leaderboards/)")
     p.add_argument("--submissions", type=Path, default=None, help="also plot the submissions in this folder")
     p.add_argument("--out", type=Path, default=Path("plots"), help="output folder (default: plots)")
     p.add_argument("--family", nargs="+", default=None, help="only these families")
-    p.add_argument("--kind", nargs="+", choices=("all", "scores", "adaptation", "aoi-vs-n"), default=["all"],
-                   help="which plots (default: all; aoi-vs-n for the density family)")
+    p.add_argument("--kind", nargs="+", choices=("all", "scores", "adaptation", "along", "aoi-vs-n"),
+                   default=["all"], help="which plots (default: all; along: J and AoI against the family's axis, "
+                                         "for families of several variants; aoi-vs-n is its old name)")
     p.set_defaults(handler=_plot)
 
 
@@ -617,11 +634,58 @@ def add_evaluate_command(subparsers: Any) -> None:
     p.set_defaults(handler=_evaluate)
 
 
+# uavbench recheck --------------------------------------------------------------------------------
+def _recheck(args: argparse.Namespace) -> int:
+    from .bench.recheck import recheck_records, select_records
+
+    if not 0 <= args.rtol < 1:
+        raise ValueError(f"--rtol must be in [0, 1), got {args.rtol}")
+    try:
+        records = select_records(args.paths, agents=args.agents, per_agent=args.per_agent, tier=args.tier)
+    except FileNotFoundError as exc:
+        raise ValueError(str(exc)) from None
+    if not records:
+        raise ValueError(f"no finished records to re-check under {', '.join(map(str, args.paths))}"
+                         + (f" for {', '.join(args.agents)}" if args.agents else ""))
+    print(f"re-running {len(records)} record(s) into a scratch store ...", file=sys.stderr)
+    results = recheck_records(records, rtol_learned=args.rtol, workers=args.workers, progress=not args.no_progress)
+    head = ["agent", "task", "seed", "tier", "J recorded", "J re-run", "|diff|", "tolerance", "verdict"]
+    rows = [r.row() for r in results]
+    print("| " + " | ".join(head) + " |\n|" + "---|" * len(head))
+    for row in rows:
+        print("| " + " | ".join(row) + " |")
+    for r in results:
+        for problem in r.problems:
+            note = " (its code or configuration changed since the record)" if not r.same_code else ""
+            print(f"- {problem}{note}")
+    failed = [r for r in results if not r.ok and r.same_code]
+    print(f"{len(results) - len(failed)} of {len(results)} reproduced (or changed code, said so)", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def add_recheck_command(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "recheck", help="re-run committed records (same agent, task, seed, tier) and compare their scores",
+        description="Re-compute records of a leaderboard through the harness, into a scratch store, and compare "
+                    "J and the AoI metrics: exactly for agents that do not learn, within --rtol for learned ones "
+                    "(docs/protocol.md, Reproducibility). Exit status 1 if a record whose agent code is unchanged "
+                    "does not reproduce.")
+    p.add_argument("paths", nargs="*", type=Path, default=[Path("leaderboards/paper")],
+                   help="record files or folders of them (default: leaderboards/paper)")
+    p.add_argument("--agents", nargs="+", default=None, metavar="NAME", help="only these agents")
+    p.add_argument("--tier", default=None, help="only records of this tier")
+    p.add_argument("--per-agent", type=int, default=1, help="records re-run per agent (default: 1)")
+    p.add_argument("--rtol", type=float, default=0.05, help="relative tolerance for learned agents (default: 0.05)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(handler=_recheck)
+
+
 #: Subcommand builders, in the order `uavbench --help` lists them.
 COMMANDS: list[Callable[[Any], None]] = [
     add_tasks_command, add_run_command, add_pretrain_command,
     add_submit_command, add_verify_command, add_leaderboard_command, add_plot_command, add_render_command,
-    add_evaluate_command,
+    add_evaluate_command, add_recheck_command,
 ]
 
 
