@@ -511,7 +511,10 @@ def _plot(args: argparse.Namespace) -> int:
     source = _default_source(args.store, Path("leaderboards"))
     records = load_records(source)
     if args.submissions is not None:
-        records += load_submission_records(args.submissions)
+        from .bench.integrity import DEFAULT_LEDGER, load_key
+
+        records += load_submission_records(args.submissions, key=load_key(),  # the vouched-for ones only
+                                           ledger=DEFAULT_LEDGER if DEFAULT_LEDGER.exists() else None)
     boards = build_boards(records)
     if args.family:
         boards = {f: b for f, b in boards.items() if f in set(args.family)}
