@@ -280,11 +280,16 @@ params = { horizon_s = 1200.0 }
 """
 
 
-def test_a_family_added_later_gets_its_axis_plot_and_section(tmp_path):
+def test_a_family_added_later_gets_its_axis_plot_and_section(tmp_path, monkeypatch):
     """No code knows the toy family: its axis (the horizon), plot and leaderboard section come from its file."""
     from uavbench.bench.plots import plot_along_axis
     from uavbench.tasks import register_family_file
     from uavbench.tasks.axis import family_axis
+    from uavbench.tasks.registry import default_registry
+
+    registry = default_registry()  # registered for this test only: the other tests of this worker see the catalogue
+    monkeypatch.setattr(registry, "_specs", dict(registry._specs))
+    monkeypatch.setattr(registry, "_families", dict(registry._families))
 
     path = tmp_path / "toyaxis.toml"
     path.write_text(TOY_FAMILY)
