@@ -533,9 +533,8 @@ def render_leaderboard(
     standings: list[Any] = []
     records += load_submission_records(sub_dir, ledger=ledger, key=key if key is not None else load_key(),
                                        standings=standings)  # tagged with their name: never merged with other runs
-    boards = build_boards(records, seed=seed)
-    if families is not None:
-        boards = {f: b for f, b in boards.items() if f in set(families)}
+    every_board = build_boards(records, seed=seed)
+    boards = every_board if families is None else {f: b for f, b in every_board.items() if f in set(families)}
     written: list[Path] = []
     out.mkdir(parents=True, exist_ok=True)
     for family, sections in boards.items():
@@ -560,21 +559,26 @@ def render_leaderboard(
             page.write_text(render_family_html(family, sections, plot_files), encoding="utf-8")
             written.append(page)
     unranked = [st for st in standings if not st.verified]
-    if boards or unranked:
-        written += _write_index(out, boards, html=html, unranked=unranked)
+    if boards or unranked:  # the index lists every family, also those not re-rendered this time
+        written += _write_index(out, every_board, html=html, unranked=unranked)
     return written
 
 
 def _write_index(out: Path, boards: Mapping[str, Sequence[Board]], *, html: bool,
                  unranked: Sequence[Any] = ()) -> list[Path]:
-    lines = ["# Leaderboards", "", "One folder per task family; lower J is better.", "",
-             "| family | sections | agents | best (mean J) |", "|---|---|---|---|"]
+    from .findings import section_finding
+
+    lines = ["# Leaderboards", "", "One folder per task family; lower J is better. The finding is written from "
+             "the records of the family's last section (uavbench.bench.findings).", "",
+             "| family | sections | agents | best (mean J) | finding |", "|---|---|---|---|---|"]
     for family, sections in sorted(boards.items()):
         agents = sorted({row.label for b in sections for row in b.rows})
         best = "; ".join(f"{b.tier}: {b.rows[0].label} ({b.rows[0].mean_J.value:.1f})" for b in sections
                          if b.rows and b.rows[0].mean_J is not None)
+        finding = section_finding(sections[-1]) if sections else ""
         lines.append(f"| [{family}]({_FILE_SAFE.sub('-', family)}/LEADERBOARD.md) | "
-                     f"{', '.join(section_title(b) for b in sections)} | {len(agents)} | {best or '—'} |")
+                     f"{', '.join(section_title(b) for b in sections)} | {len(agents)} | {best or '—'} | "
+                     f"{finding or '—'} |")
     if unranked:
         lines += ["", "## Submissions not ranked", "",
                   "Their results are not the harness's own as far as this rendering can tell (no record in the "
