@@ -157,16 +157,9 @@ class NativeAgent(Agent):
         finally:
             torch.set_num_threads(before)
 
-    # ------------------------------------------------------------------ Agent interface
-    def pretrain(self, train_tasks: Sequence[Any], env_factory: Callable[..., Any] | int | None = None,
-                 budget_steps: int | None = None, *, on_iteration: Callable[[dict[str, Any]], None] | None = None
-                 ) -> list[dict[str, Any]]:
-        """Imitation (the configured share of the budget), then PPO, on the train tasks' layouts.
-
-        `env_factory` is accepted for the interface and unused (the agent builds its own batched
-        simulators); `pretrain(tasks, budget)` also works. A second call continues the same
-        training (optimiser, generator). Returns this call's per-iteration history.
-        """
+    def _training_inputs(self, train_tasks: Sequence[Any], env_factory: Any, budget_steps: int | None
+                         ) -> tuple[int, SystemParams, list[NDArray[np.float64]]]:
+        """(budget, parameters, layouts of the pre-training phases) of a `pretrain` call, checked."""
         if budget_steps is None and isinstance(env_factory, (int, np.integer)) and not isinstance(env_factory, bool):
             budget_steps = int(env_factory)
         if budget_steps is None or budget_steps < 0:
@@ -179,6 +172,19 @@ class NativeAgent(Agent):
             raise ValueError("all train tasks must share their SystemParams (one family variant)")
         self._set_uavs({int(getattr(t, "n_uavs", 1)) for t in tasks})
         layouts = [np.asarray(t.layout(phase), dtype=np.float64) for t in tasks for phase in self.config.pretrain_phases]
+        return int(budget_steps), params, layouts
+
+    # ------------------------------------------------------------------ Agent interface
+    def pretrain(self, train_tasks: Sequence[Any], env_factory: Callable[..., Any] | int | None = None,
+                 budget_steps: int | None = None, *, on_iteration: Callable[[dict[str, Any]], None] | None = None
+                 ) -> list[dict[str, Any]]:
+        """Imitation (the configured share of the budget), then PPO, on the train tasks' layouts.
+
+        `env_factory` is accepted for the interface and unused (the agent builds its own batched
+        simulators); `pretrain(tasks, budget)` also works. A second call continues the same
+        training (optimiser, generator). Returns this call's per-iteration history.
+        """
+        budget_steps, params, layouts = self._training_inputs(train_tasks, env_factory, budget_steps)
         self._ensure_net(params, len(layouts[0]))
         if self._pretrainer is None:
             self._pretrainer = self._trainer(params, self.seed)
@@ -240,17 +246,22 @@ class NativeAgent(Agent):
         if x.ndim < 3 or x.shape[1] != 1:
             raise ValueError(f"{self.name} is a single-UAV agent: expected observations (B, 1, ...), got {x.shape}")
         x = x[:, 0]
-        if self._controller is None or self._controller.n_envs != len(x):
+        ctrl = self._observed(x, context, self._controller is None or self._controller.n_envs != len(x))
+        rows = np.flatnonzero(ctrl.needs_decision())
+        if rows.size:
+            ctrl.apply(rows, self._choose(ctrl.inputs(x, rows), context))
+        return ctrl.moves()[:, None]
+
+    def _observed(self, x: NDArray[np.float32], context: AgentContext, stale: bool) -> Any:
+        """The controller (a new one if `stale`), started on an episode's first observation, having read `x`."""
+        if stale:
             self.reset(context)
         ctrl = self._controller
         if not self._started:
             ctrl.start(x)
             self._started = True
         ctrl.observe(x)
-        rows = np.flatnonzero(ctrl.needs_decision())
-        if rows.size:
-            ctrl.apply(rows, self._choose(ctrl.inputs(x, rows), context))
-        return ctrl.moves()[:, None]
+        return ctrl
 
     def _choose(self, inputs: dict[str, NDArray], context: AgentContext) -> NDArray[np.int64]:
         with torch.no_grad():
@@ -263,13 +274,8 @@ class NativeAgent(Agent):
         """(B, K, 6, C, C) -> (B, K) moves; the ready UAVs that have arrived choose, one after the other."""
         if x.ndim != 5:
             raise ValueError(f"{self.name} acts on grid observations (B, K, 6, C, C), got {x.shape}")
-        if self._controller is None or self._controller.n_envs != len(x) or self._controller.n_uavs != x.shape[1]:
-            self.reset(context)
-        ctrl = self._controller
-        if not self._started:
-            ctrl.start(x)
-            self._started = True
-        ctrl.observe(x)
+        stale = self._controller is None or self._controller.n_envs != len(x) or self._controller.n_uavs != x.shape[1]
+        ctrl = self._observed(x, context, stale)
         ready = np.asarray(context.ready, dtype=bool)
         for k in range(x.shape[1]):
             rows = np.flatnonzero(ctrl.needs_decision(k) & ready[:, k])

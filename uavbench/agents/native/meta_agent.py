@@ -14,8 +14,6 @@ from __future__ import annotations
 import os
 from typing import Any, Callable, Sequence
 
-import numpy as np
-import torch
 from torch import Tensor, nn
 from torch.func import functional_call
 
@@ -83,17 +81,7 @@ class MLDRLCellAgent(NativeAgent):
                  budget_steps: int | None = None, *, on_iteration: Callable[[dict[str, Any]], None] | None = None
                  ) -> list[dict[str, Any]]:
         """The first call: imitation (the configured share), then meta-iterations; later calls meta-train only."""
-        if budget_steps is None and isinstance(env_factory, (int, np.integer)) and not isinstance(env_factory, bool):
-            budget_steps = int(env_factory)
-        if budget_steps is None or budget_steps < 0:
-            raise TypeError("pretrain needs budget_steps (env steps, >= 0)")
-        tasks = list(train_tasks)
-        if not tasks:
-            raise ValueError("pretrain needs at least one train task")
-        params = tasks[0].params
-        if any(t.params != params for t in tasks[1:]):
-            raise ValueError("all train tasks must share their SystemParams (one family variant)")
-        layouts = [np.asarray(t.layout(phase), dtype=np.float64) for t in tasks for phase in self.config.pretrain_phases]
+        budget_steps, params, layouts = self._training_inputs(train_tasks, env_factory, budget_steps)
         new: list[dict[str, Any]] = []
         with self._threads():
             if self.trainer is None:
