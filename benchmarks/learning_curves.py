@@ -19,7 +19,8 @@ iteration is cut short by the points.
 Rows are appended to the CSV as they come, so a run that is stopped keeps its points. With
 `--state`, the whole training state (network, optimiser, random generators, step count) is
 pickled after every point, and a later run with the same `--state` continues from the last point
-exactly as if it had never stopped (checked: same weights), so a curve of many CPU-hours can be
+exactly as if it had never stopped (checked: same weights; keep `--threads` and the machine's float
+kernels the same), so a curve of many CPU-hours can be
 computed over several sittings or machines. The state file is a pickle: load only files you made.
 The plot draws every CSV with the greedy heuristic and the tour on the same test tasks as lines.
 """
