@@ -117,8 +117,7 @@ def train_curve(args: argparse.Namespace) -> None:
             print(f"{args.agent} {steps:,} steps: test J {j:,.0f} ({wall():,.0f} s)", flush=True)
             if args.state is not None:
                 _save_state(args.state, {"agent_name": args.agent, "task": args.task, "seed": args.seed,
-                                         "tier": args.tier, "agent": agent, "wall_s": wall(),
-                                         "imitated": True})
+                                         "tier": args.tier, "agent": agent, "wall_s": wall()})
 
         teacher = getattr(agent.config, "teacher", None)
         if state is None and teacher is not None and args.imitation_steps > 0:

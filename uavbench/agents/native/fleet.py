@@ -15,8 +15,6 @@ other (k = 0 .. K-1), so a UAV sees the choices made before it in the same epoch
 
 from __future__ import annotations
 
-from typing import Sequence
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -91,11 +89,6 @@ class FleetCellController:
 class FleetGreedyTeacher(GreedyTeacher):
     """The greedy rule for a fleet: the largest max-AoI among the cells no other UAV is flying to
     (all of them when every candidate is claimed); ties to the fewest moves."""
-
-    name = "greedy"
-
-    def prepare(self, controller, layouts: Sequence, params: SystemParams) -> None:
-        return None
 
     def label(self, inputs: dict[str, NDArray]) -> NDArray[np.int64]:
         features, valid = inputs["cells"], inputs["valid"]
