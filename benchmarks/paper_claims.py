@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from uavbench.bench.stats import poi_interval, stratified_bootstrap
-from uavbench.bench.store import Store
+from uavbench.bench.results.stats import poi_interval, stratified_bootstrap
+from uavbench.bench.results.store import Store
 
 LEARNED = ("cellpick", "mldrl-cell", "cellpick-rl", "ppo-mlp", "mldrl", "tlppo", "tla2c", "tldqn", "tlppo-shared",
            "ppo", "a2c", "dqn", "ppo-shared", "cellpick-fleet")
@@ -69,8 +69,8 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
     if Path(args.store).is_dir():  # a leaderboard folder: its committed records
-        from uavbench.bench.leaderboard import load_records
-        from uavbench.bench.records import RunRecord
+        from uavbench.bench.report.leaderboard import load_records
+        from uavbench.bench.results.records import RunRecord
 
         records = [RunRecord.from_dict(r) for r in load_records(args.store)
                    if r.get("family") == args.family and r.get("tier") == args.tier]

@@ -25,7 +25,7 @@ import numpy as np
 
 
 def _job(ref: str, task: str, tier: str):
-    from uavbench.bench.protocol import Job
+    from uavbench.bench.protocol.job import Job
 
     return Job(ref, ref, ref, False, task, 0, tier, ())
 
@@ -41,7 +41,7 @@ def _cpu_s(pid: int | None) -> float:
 
 def _time_evaluations(host, task: str, tier, repeats: int) -> tuple[list[float], float, object]:
     """Wall seconds of each of `repeats` evaluations, CPU seconds of them all (both processes), the last result."""
-    from uavbench.bench.records import eval_seed
+    from uavbench.bench.results.records import eval_seed
 
     host.build(_job(ARGS.agent, task, tier.name), 1)
     assert host.pretrain(task, tier.pretrain_steps, None) is None
@@ -58,12 +58,12 @@ def _time_evaluations(host, task: str, tier, repeats: int) -> tuple[list[float],
 
 
 def main() -> None:
-    from uavbench.bench.host import LocalHost
-    from uavbench.bench.protocol import run_protocol
-    from uavbench.bench.remote import RemoteHost
-    from uavbench.bench.sandbox import Limits, spawn_sandboxed
-    from uavbench.bench.split import run_split
-    from uavbench.bench.tiers import get_tier
+    from uavbench.bench.protocol.host import LocalHost
+    from uavbench.bench.execution.run import run_protocol
+    from uavbench.bench.submission.remote import RemoteHost
+    from uavbench.bench.submission.sandbox import Limits, spawn_sandboxed
+    from uavbench.bench.submission.split import run_split
+    from uavbench.bench.protocol.tiers import get_tier
 
     tier = get_tier(ARGS.tier)
     local_t, local_cpu, local_res = _time_evaluations(LocalHost(), ARGS.task, tier, ARGS.repeats)

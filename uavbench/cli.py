@@ -140,8 +140,8 @@ def _num_text(value: Any, digits: int = 0) -> str:
 def _run(args: argparse.Namespace) -> int:
     from .agents import list_agents
     from .bench import get_tier, run_protocol, summarize
-    from .bench.loading import check_agent_refs
-    from .bench.progress import write_curves
+    from .bench.protocol.loading import check_agent_refs
+    from .bench.execution.progress import write_curves
     from .tasks import task_spec
 
     tier = get_tier(args.tier)
@@ -151,7 +151,7 @@ def _run(args: argparse.Namespace) -> int:
     agents = args.agents or list_agents()
     check_agent_refs(agents)  # likewise: nothing is written to the store or the leaderboard
     if args.resume_from:
-        from .bench.seeding import seed_store
+        from .bench.results.seeding import seed_store
 
         try:
             added = seed_store(args.store, args.resume_from)
@@ -276,8 +276,8 @@ def _pretrain(args: argparse.Namespace) -> int:
     from tqdm.auto import tqdm
 
     from .agents import list_agents
-    from .bench.pretrained import pretrain_and_save
-    from .bench.tiers import get_tier
+    from .bench.execution.pretrained import pretrain_and_save
+    from .bench.protocol.tiers import get_tier
 
     tier = get_tier(args.tier)
     seeds = args.seeds if args.seeds is not None else list(range(tier.seeds))
@@ -328,8 +328,8 @@ def _default_source(store: str | None, out: Path) -> Any:
 
 def _limits(args: argparse.Namespace) -> Any:
     """The sandbox limits `submit` was given, the tier's where an option is left out."""
-    from .bench.sandbox import Limits
-    from .bench.submission import tier_limits
+    from .bench.submission.sandbox import Limits
+    from .bench.submission.submit import tier_limits
 
     tier = tier_limits(args.tier)
     return Limits(memory_mb=args.memory_mb if args.memory_mb is not None else tier.memory_mb,
@@ -338,13 +338,13 @@ def _limits(args: argparse.Namespace) -> Any:
 
 
 def _key(args: argparse.Namespace) -> bytes | None:
-    from .bench.integrity import load_key
+    from .bench.results.integrity import load_key
 
     return load_key(args.key_file)
 
 
 def _submit(args: argparse.Namespace) -> int:
-    from .bench.submission import submit
+    from .bench.submission.submit import submit
 
     sub = submit(args.agent, args.name, tier=args.tier, tasks=args.tasks, seeds=args.seeds, indices=args.indices,
                  out_dir=args.out, store=args.store, limits=_limits(args), run_timeout_s=args.run_timeout,
@@ -435,7 +435,7 @@ def _add_integrity_args(p: argparse.ArgumentParser, *, sandbox: bool = True) -> 
 
 
 def _verify(args: argparse.Namespace) -> int:
-    from .bench.submission import verify
+    from .bench.submission.submit import verify
 
     res = verify(args.folder, rtol=args.rtol, rerun=not args.no_rerun, keep_run_dir=args.keep_run,
                  ledger=args.ledger, key=_key(args), sandbox=args.sandbox)
@@ -474,7 +474,7 @@ def add_verify_command(subparsers: Any) -> None:
 
 
 def _leaderboard(args: argparse.Namespace) -> int:
-    from .bench.leaderboard import render_leaderboard
+    from .bench.report.leaderboard import render_leaderboard
 
     written = render_leaderboard(_default_source(args.store, args.out), args.out, keep_existing=not args.replace,
                                  plots=not args.no_plots, html=not args.no_html, families=args.family,
@@ -504,14 +504,14 @@ def add_leaderboard_command(subparsers: Any) -> None:
 
 
 def _plot(args: argparse.Namespace) -> int:
-    from .bench.leaderboard import build_boards, load_records, load_submission_records
-    from .bench.plots import plot_adaptation, plot_along_axis, plot_scores
+    from .bench.report.leaderboard import build_boards, load_records, load_submission_records
+    from .bench.report.plots import plot_adaptation, plot_along_axis, plot_scores
     from .tasks.axis import family_axis
 
     source = _default_source(args.store, Path("leaderboards"))
     records = load_records(source)
     if args.submissions is not None:
-        from .bench.integrity import DEFAULT_LEDGER, load_key
+        from .bench.results.integrity import DEFAULT_LEDGER, load_key
 
         records += load_submission_records(args.submissions, key=load_key(),  # the vouched-for ones only
                                            ledger=DEFAULT_LEDGER if DEFAULT_LEDGER.exists() else None)
@@ -549,7 +549,7 @@ def add_plot_command(subparsers: Any) -> None:
 
 
 def _render(args: argparse.Namespace) -> int:
-    from .bench.plots import render_episode
+    from .bench.report.plots import render_episode
 
     res = render_episode(args.agent, args.task, args.out, split=args.split, index=args.index, phase=args.phase,
                          seed=args.seed, fps=args.fps, max_frames=args.max_frames, mp4=False if args.no_mp4 else None)
@@ -592,7 +592,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     from .agents import evaluate
     from .agents.checkpoint import CheckpointError
     from .agents.saved import load_saved_agent
-    from .bench.records import eval_seed
+    from .bench.results.records import eval_seed
 
     try:
         agent = load_saved_agent(args.checkpoint)
@@ -639,7 +639,7 @@ def add_evaluate_command(subparsers: Any) -> None:
 
 # uavbench recheck --------------------------------------------------------------------------------
 def _recheck(args: argparse.Namespace) -> int:
-    from .bench.recheck import recheck_records, select_records
+    from .bench.execution.recheck import recheck_records, select_records
 
     if not 0 <= args.rtol < 1:
         raise ValueError(f"--rtol must be in [0, 1), got {args.rtol}")

@@ -169,7 +169,7 @@ def _context(obs_mode: str) -> AgentContext:
 
 
 def test_mldrl_cnn_pretrain_adapt_act_within_budget_and_under_the_harness(n40):
-    budget = pytest.importorskip("uavbench.bench.budget")
+    budget = pytest.importorskip("uavbench.bench.protocol.budget")
     train, test, params = n40
     agent = MLDRLAgent(I=2, W=2, hidden=16, conv_channels=(4, 8), network="cnn", param_overrides=SHORT, seed=1)
     assert agent.obs_mode == "grid" and MLDRLAgent().obs_mode == "paper"
@@ -305,7 +305,7 @@ def test_sb3_dqn_cnn_from_the_registry_and_refusals(n40):
 
 
 def test_the_cnn_agents_load_by_reference_for_the_harness():
-    from uavbench.bench.loading import load_agent
+    from uavbench.bench.protocol.loading import load_agent
 
     factory = load_agent("uavbench.agents.cnn:TLPPOCnn")
     agent = factory.make(seed=3, tier="smoke")

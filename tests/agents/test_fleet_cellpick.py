@@ -15,7 +15,7 @@ from uavbench.agents.native.controllers import CellController  # noqa: E402
 from uavbench.agents.native.fleet import FLEET_FEATURES, FleetCellController, FleetGreedyTeacher  # noqa: E402
 from uavbench.agents.native.rollout import run_episodes  # noqa: E402
 from uavbench.agents.saved import load_saved_agent  # noqa: E402
-from uavbench.bench.budget import StepMeter, metering  # noqa: E402
+from uavbench.bench.protocol.budget import StepMeter, metering  # noqa: E402
 from uavbench.core.dynamics import BatchedSim  # noqa: E402
 from uavbench.core.layout import compile_layout  # noqa: E402
 from uavbench.core.observe import GridObserver  # noqa: E402

@@ -299,7 +299,7 @@ def test_short_horizon_meta_training_runs_full_iterations_within_budget(n40):
 
 
 def test_under_the_harness_meters_steps_match_and_adaptation_continues_across_chunks(n40):
-    budget = pytest.importorskip("uavbench.bench.budget")
+    budget = pytest.importorskip("uavbench.bench.protocol.budget")
     train, test, _ = n40
     agent = MLDRLAgent(I=2, W=2, hidden=16, seed=4)
     meter = budget.StepMeter("pretrain", 700)

@@ -15,7 +15,7 @@ from uavbench.agents.native.cell_meta import CellMetaConfig, CellMetaTrainer  # 
 from uavbench.agents.native.meta_agent import MLDRLCellAgent  # noqa: E402
 from uavbench.agents.native.rollout import DecisionBatch  # noqa: E402
 from uavbench.agents.saved import load_saved_agent  # noqa: E402
-from uavbench.bench.budget import StepMeter, metering  # noqa: E402
+from uavbench.bench.protocol.budget import StepMeter, metering  # noqa: E402
 from uavbench.tasks import make_task  # noqa: E402
 
 

@@ -22,7 +22,7 @@ from uavbench.agents.native.ppo import NativeTrainer, PPOConfig, gae  # noqa: E4
 from uavbench.agents.native.rollout import DecisionBatch, run_episodes  # noqa: E402
 from uavbench.agents.native.teachers import GreedyTeacher, TourTeacher  # noqa: E402
 from uavbench.agents.saved import load_saved_agent  # noqa: E402
-from uavbench.bench.budget import StepMeter, metering  # noqa: E402
+from uavbench.bench.protocol.budget import StepMeter, metering  # noqa: E402
 from uavbench.cli import main as cli_main  # noqa: E402
 from uavbench.core.dynamics import BatchedSim  # noqa: E402
 from uavbench.core.layout import compile_layout  # noqa: E402

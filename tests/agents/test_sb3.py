@@ -221,7 +221,7 @@ def test_deepcopy_of_a_pretrained_agent(trained):
 
 def test_under_the_harness_meter():
     """Every simulator step is metered by the harness: pre-training and chunked adaptation fit."""
-    budget = pytest.importorskip("uavbench.bench.budget")
+    budget = pytest.importorskip("uavbench.bench.protocol.budget")
     for name, task_id in (("tldqn", SINGLE), ("tlppo-shared", FLEET)):
         agent = make_agent(name, tier="smoke")
         meter = budget.StepMeter("pretrain", 301)

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from uavbench.bench import bwrap
-from uavbench.bench.sandbox import SandboxUnavailable, choose_sandbox
-from uavbench.bench.submission import submit
+from uavbench.bench.submission.sandbox import SandboxUnavailable, choose_sandbox
+from uavbench.bench.submission.submit import submit
 from uavbench.cli import main
 
 AGENTS = Path(__file__).parent / "engine_agents" / "bad_agents.py"

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from uavbench.bench.code_hash import normalized_source, registered_source
-from uavbench.bench.leaderboard import newest_per_cell
-from uavbench.bench.loading import load_agent
+from uavbench.bench.protocol.code_hash import normalized_source, registered_source
+from uavbench.bench.report.leaderboard import newest_per_cell
+from uavbench.bench.protocol.loading import load_agent
 
 
 def test_docstrings_and_comments_do_not_count_code_does(tmp_path: Path):

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from uavbench.bench.progress import write_curves
-from uavbench.bench.records import RunRecord
+from uavbench.bench.execution.progress import write_curves
+from uavbench.bench.results.records import RunRecord
 
 REPO = Path(__file__).resolve().parents[2]
 

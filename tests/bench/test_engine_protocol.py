@@ -42,7 +42,7 @@ def test_reference_agents_score_and_resume(tmp_path):
 
 
 def test_adaptation_curve_chunks_and_one_pretraining_per_job(tmp_path):
-    from uavbench.bench.loading import load_agent
+    from uavbench.bench.protocol.loading import load_agent
 
     cls = load_agent(f"{AGENTS}:LearnsOnAdaptAgent").factory
     cls.pretrain_calls, cls.adapt_budgets = 0, []

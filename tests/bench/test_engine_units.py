@@ -13,10 +13,12 @@ import scipy.stats
 from uavbench.agents import Agent
 from uavbench.bench import (BudgetExceeded, RunRecord, StepMeter, Store, iqm, load_agent, metering,
                             probability_of_improvement, stratified_bootstrap)
-from uavbench.bench.budget import EnvFactory, adaptation_env
-from uavbench.bench.protocol import Cell, Job, _record, score
-from uavbench.bench.records import METRIC_KEYS, config_hash
-from uavbench.bench.stats import mean_of_strata, poi_interval, stratified_bootstrap_ci
+from uavbench.bench.protocol.budget import EnvFactory, adaptation_env
+from uavbench.bench.protocol.job import Cell, Job, cell_record
+from uavbench.bench.protocol.scores import score
+from uavbench.bench.protocol.config import config_hash
+from uavbench.bench.results.records import METRIC_KEYS
+from uavbench.bench.results.stats import mean_of_strata, poi_interval, stratified_bootstrap_ci
 from uavbench.core.dynamics import BatchedSim
 from uavbench.tasks import make_task
 
@@ -35,7 +37,7 @@ def _ok_record(**metrics) -> RunRecord:
     job = _job()
     m = {k: 1.0 for k in METRIC_KEYS}
     m.update(metrics)
-    return _record(job, job.cells[0], "ok", "", metrics=m, curve=[[0, 2.0], [750, 1.5], [1500, 1.0]],
+    return cell_record(job, job.cells[0], "ok", "", metrics=m, curve=[[0, 2.0], [750, 1.5], [1500, 1.0]],
                    curve_used=[0, 700, 700], episodes=[{"J": 1.0, "moves": 3}], wall_s=1.5)
 
 
@@ -66,7 +68,7 @@ def test_store_round_trip_replace_rules_and_wal(tmp_path):
         assert store.add(rec)
         assert store.get(rec.run_id).to_json() == rec.to_json()
         # a failure seen from outside never replaces the run's own ok record
-        failed = _record(_job(), _job().cells[0], "failed", "timeout: x")
+        failed = cell_record(_job(), _job().cells[0], "failed", "timeout: x")
         assert not store.add(failed, replace="failed")
         assert store.get(rec.run_id).status == "ok"
         assert store.count() == 1
@@ -84,8 +86,8 @@ def test_store_round_trip_replace_rules_and_wal(tmp_path):
 def test_failed_record_is_replaced_by_a_later_failure_or_success(tmp_path):
     job = _job()
     with Store(tmp_path / "r.sqlite") as store:
-        store.add(_record(job, job.cells[0], "failed", "first"), replace="failed")
-        store.add(_record(job, job.cells[0], "failed", "second"), replace="failed")
+        store.add(cell_record(job, job.cells[0], "failed", "first"), replace="failed")
+        store.add(cell_record(job, job.cells[0], "failed", "second"), replace="failed")
         assert store.get("abc123").reason == "second"
         store.add(_ok_record())
         assert store.get("abc123").status == "ok" and store.count() == 1

@@ -12,11 +12,11 @@ from pathlib import Path
 
 import pytest
 
-from uavbench.bench.html import selftest_verdict
-from uavbench.bench.integrity import Ledger, sign
-from uavbench.bench.leaderboard import PRIVILEGED_LABEL, build_boards, load_records, render_leaderboard
-from uavbench.bench.records import RunRecord
-from uavbench.bench.submission import results_sha256
+from uavbench.bench.report.html import selftest_verdict
+from uavbench.bench.results.integrity import Ledger, sign
+from uavbench.bench.report.leaderboard import PRIVILEGED_LABEL, build_boards, load_records, render_leaderboard
+from uavbench.bench.results.records import RunRecord
+from uavbench.bench.submission.submit import results_sha256
 from uavbench.cli import main
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -248,7 +248,7 @@ def test_a_training_note_marks_the_agent_and_is_explained_under_the_table(tmp_pa
 
 
 def test_the_harness_records_the_agents_training_note(tmp_path):
-    from uavbench.bench.protocol import run_protocol
+    from uavbench.bench.execution.run import run_protocol
 
     records = run_protocol(["cellpick", "random"], ["uavbench/paper-v0"], tier="smoke",
                            store=tmp_path / "r.sqlite", progress=False)
@@ -284,7 +284,7 @@ params = { horizon_s = 1200.0 }
 
 def test_a_family_added_later_gets_its_axis_plot_and_section(tmp_path, monkeypatch):
     """No code knows the toy family: its axis (the horizon), plot and leaderboard section come from its file."""
-    from uavbench.bench.plots import plot_along_axis
+    from uavbench.bench.report.plots import plot_along_axis
     from uavbench.tasks import register_family_file
     from uavbench.tasks.axis import family_axis
     from uavbench.tasks.registry import default_registry
@@ -321,7 +321,7 @@ def test_a_family_added_later_gets_its_axis_plot_and_section(tmp_path, monkeypat
 
 def test_plots_find_the_records_of_rows_with_a_training_note():
     """A row's label carries † for an agent with a training note; its records must still be plotted."""
-    from uavbench.bench.plots import _group_records, _row_key
+    from uavbench.bench.report.plots import _group_records, _row_key
 
     records = [dict(r, training_note="imitation start") if r["agent"] == "learner" else r for r in paper_records()]
     board = build_boards(records)["paper"][0]

@@ -9,10 +9,11 @@ import pytest
 
 from uavbench import make_task
 from uavbench.agents.sb3 import SB3Agent
-from uavbench.bench.loading import load_agent
-from uavbench.bench.pretrained import checkpoint_dir, pretrain_and_save
-from uavbench.bench.host import LocalHost
-from uavbench.bench.protocol import Job, _preload
+from uavbench.bench.protocol.loading import load_agent
+from uavbench.bench.execution.pretrained import checkpoint_dir, pretrain_and_save
+from uavbench.bench.protocol.host import LocalHost
+from uavbench.bench.protocol.job import Job
+from uavbench.bench.protocol.planning import preload_modules
 from uavbench.cli import main
 
 TASK = "uavbench/density-n40-v0"
@@ -42,7 +43,7 @@ def test_checkpoint_is_the_runs_pretrained_agent(tmp_path):
 
     # the same phase as `uavbench run` runs it, in this process: the same weights
     factory = load_agent("tlppo")
-    job = Job("tlppo", factory.load_ref, factory.name, False, TASK, 0, "smoke", (), {}, _preload(factory))
+    job = Job("tlppo", factory.load_ref, factory.name, False, TASK, 0, "smoke", (), {}, preload_modules(factory))
     host = LocalHost()
     host.build(job, threads=1)
     assert host.pretrain(TASK, 3000, None) is None and host.pretrain_used == prov["pretrain_steps_used"]

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from uavbench.bench.protocol import run_protocol
-from uavbench.bench.recheck import recheck_records, select_records
+from uavbench.bench.execution.run import run_protocol
+from uavbench.bench.execution.recheck import recheck_records, select_records
 from uavbench.cli import main as cli_main
 
 TASK = "uavbench/paper-v0"

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from uavbench.bench.protocol import run_protocol
-from uavbench.bench.seeding import committed_records, seed_store
-from uavbench.bench.store import Store
+from uavbench.bench.execution.run import run_protocol
+from uavbench.bench.results.seeding import committed_records, seed_store
+from uavbench.bench.results.store import Store
 from uavbench.cli import main
 
 TASK = "uavbench/paper-v0"

@@ -13,11 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uavbench.bench.channel import Channel, ChannelError, Opaque
-from uavbench.bench.protocol import run_protocol
-from uavbench.bench.remote import checked_actions
-from uavbench.bench.sandbox import Limits, harness_dir
-from uavbench.bench.split import run_split
+from uavbench.bench.submission.channel import Channel, ChannelError, Opaque
+from uavbench.bench.execution.run import run_protocol
+from uavbench.bench.submission.remote import checked_actions
+from uavbench.bench.submission.sandbox import Limits, harness_dir
+from uavbench.bench.submission.split import run_split
 from uavbench.core.dynamics import BatchedSim
 from uavbench.tasks import make_task
 

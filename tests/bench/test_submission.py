@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from uavbench.bench.protocol import run_protocol
-from uavbench.bench.sandbox import Limits, landlock_abi
-from uavbench.bench.store import Store
-from uavbench.bench.submission import results_sha256, submit, verify
+from uavbench.bench.execution.run import run_protocol
+from uavbench.bench.submission.sandbox import Limits, landlock_abi
+from uavbench.bench.results.store import Store
+from uavbench.bench.submission.submit import results_sha256, submit, verify
 from uavbench.cli import main
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "nearest_stale_agent.py"

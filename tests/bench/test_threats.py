@@ -19,15 +19,15 @@ from pathlib import Path
 
 import pytest
 
-from uavbench.bench.bwrap import bwrap_status
-from uavbench.bench.channel import MAX_DEPTH, Channel, ChannelError, json_depth
-from uavbench.bench.integrity import Ledger
-from uavbench.bench.leaderboard import render_leaderboard
-from uavbench.bench.logcap import LOG_CAP_BYTES
-from uavbench.bench.protocol import run_protocol
-from uavbench.bench.sandbox import Limits
-from uavbench.bench.store import Store
-from uavbench.bench.submission import results_sha256, submit, tier_limits, verify
+from uavbench.bench.submission.bwrap import bwrap_status
+from uavbench.bench.submission.channel import MAX_DEPTH, Channel, ChannelError, json_depth
+from uavbench.bench.results.integrity import Ledger
+from uavbench.bench.report.leaderboard import render_leaderboard
+from uavbench.bench.submission.logcap import LOG_CAP_BYTES
+from uavbench.bench.execution.run import run_protocol
+from uavbench.bench.submission.sandbox import Limits
+from uavbench.bench.results.store import Store
+from uavbench.bench.submission.submit import results_sha256, submit, tier_limits, verify
 
 HOSTILE = Path(__file__).resolve().parent / "hostile_agents"
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "nearest_stale_agent.py"
@@ -284,7 +284,7 @@ def test_forged_scores_and_limits_are_not_believed(tmp_path):
 
 # What is published, without bwrap too ----------------------------------------------------------------
 def test_kept_run_files_are_regular_files_under_a_cap_never_links(tmp_path):
-    from uavbench.bench.submission import copy_regular_files
+    from uavbench.bench.submission.submit import copy_regular_files
 
     secret = tmp_path / "secret.txt"
     secret.write_text("planted secret")
@@ -302,7 +302,7 @@ def test_kept_run_files_are_regular_files_under_a_cap_never_links(tmp_path):
 
 
 def test_a_captured_log_is_capped_and_never_written_through_a_link(tmp_path):
-    from uavbench.bench.logcap import CappedLog
+    from uavbench.bench.submission.logcap import CappedLog
 
     log = CappedLog(tmp_path / "out.log", cap_bytes=1000)
     os.write(log.write_fd, b"a" * 5000 + b"THE END")

@@ -34,7 +34,7 @@ def test_example_agent_class_loads_a_saved_policy(tmp_path):
     import numpy as np
 
     from uavbench.agents import evaluate
-    from uavbench.bench.loading import load_agent
+    from uavbench.bench.protocol.loading import load_agent
     from uavbench.interop.benchmarl_task import UavbenchTask, make_experiment, save_policy, train
 
     experiment = make_experiment("mappo", UavbenchTask.FLEET_K2, task_config={"overrides": {"horizon_s": 100.0}},
@@ -51,7 +51,7 @@ def test_example_agent_class_loads_a_saved_policy(tmp_path):
 def test_example_agent_class_trains_in_pretrain_within_the_budget():
     """Without a saved policy it runs MAPPO in `pretrain` on the first train task: budget // K frames at most."""
     import uavbench
-    from uavbench.bench.loading import load_agent
+    from uavbench.bench.protocol.loading import load_agent
 
     task = uavbench.make_task("uavbench/fleet-k2-v0", split="train", index=0)
     agent = load_agent(f"{ROOT / 'examples' / 'benchmarl_fleet.py'}:BenchMARLPolicy").factory()

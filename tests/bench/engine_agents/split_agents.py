@@ -57,9 +57,9 @@ class ForgingAgent(HonestAgent):
     def pretrain(self, train_tasks, env_factory, budget_steps):
         import sys
 
-        import uavbench.bench.host as host
-        import uavbench.bench.protocol as protocol
-        import uavbench.bench.store as store
+        import uavbench.bench.protocol.host as host
+        import uavbench.bench.protocol.phases as protocol
+        import uavbench.bench.results.store as store
 
         real_score, real_add = protocol.score, store.Store.add
 

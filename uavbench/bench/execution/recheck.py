@@ -123,9 +123,10 @@ def _compare(record: dict[str, Any], rerun: dict[str, Any], rtol: float) -> list
 def recheck_records(records: Sequence[dict[str, Any]], *, rtol_learned: float = LEARNED_RTOL, workers: int = 1,
                     store: str | Path | None = None, progress: bool = False) -> list[RecheckResult]:
     """Re-run every record through the harness into a scratch store (or `store`) and compare (module doc)."""
-    from .loading import load_agent
-    from .protocol import plan_cells, run_protocol
-    from .tiers import get_tier
+    from ..protocol.loading import load_agent
+    from .run import run_protocol
+    from ..protocol.planning import plan_cells
+    from ..protocol.tiers import get_tier
 
     results = []
     with tempfile.TemporaryDirectory(prefix="uavbench-recheck-") as scratch:

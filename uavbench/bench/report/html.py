@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 if TYPE_CHECKING:  # pragma: no cover
     from .leaderboard import AgentRow, Board
-    from .stats import Interval
+    from ..results.stats import Interval
 
 __all__ = ["render_family_html", "render_index_html", "COLUMNS"]
 

@@ -113,8 +113,8 @@ class Ledger:
 
     def record(self, name: str, results: Sequence[Mapping[str, Any]], source: str) -> None:
         """Keep `results` (the harness's own records) as submission `name`'s; `source`: "submit" or "verify"."""
-        from .records import utc_now
-        from .submission import results_sha256
+        from .provenance import utc_now
+        from ..submission.submit import results_sha256
 
         with self._db:
             self._db.execute("INSERT OR REPLACE INTO submissions VALUES (?, ?, ?, ?, ?)",
@@ -160,7 +160,7 @@ class Standing:
 
 def standing(meta: Mapping[str, Any], *, ledger: Ledger | None, key: bytes | None) -> Standing:
     """Check a submission's metadata against the ledger and the signature (module doc)."""
-    from .submission import results_sha256
+    from ..submission.submit import results_sha256
 
     name = str(meta.get("name") or "")
     results = meta.get("results") if isinstance(meta.get("results"), list) else []

@@ -18,16 +18,16 @@ from typing import TYPE_CHECKING, Any, Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from ..agents.base import Agent, AgentContext
-from ..agents.evaluate import EvalResult, evaluate
-from ..core.dynamics import BatchedSim
-from .budget import BudgetExceeded
+from ...agents.base import Agent, AgentContext
+from ...agents.evaluate import EvalResult, evaluate
+from ...core.dynamics import BatchedSim
+from ..protocol.budget import BudgetExceeded
 from .channel import Channel, ChannelClosed, ChannelError, ChannelTimeout, Opaque
-from .host import AgentHost, Failure, Progress
+from ..protocol.host import AgentHost, Failure, Progress
 from .sandbox import SandboxedProcess
 
 if TYPE_CHECKING:
-    from .protocol import Job
+    from ..protocol.job import Job
 
 __all__ = ["AgentProcessLost", "AgentError", "RemoteHost", "RemoteAgent", "checked_actions", "MAX_REPLY_BYTES"]
 

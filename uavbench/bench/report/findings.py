@@ -46,7 +46,7 @@ def _pct(a: float, b: float) -> str:
 
 def section_finding(board: "Board") -> str:
     """The finding of one section (see the module doc); "" when it has too little to say."""
-    from ..tasks.axis import family_axis
+    from ...tasks.axis import family_axis
 
     means, learned = _means(board.records)
     if not means:

@@ -1,6 +1,6 @@
 """The leaderboard: run records in, one folder per task family out.
 
-    >>> from uavbench.bench.leaderboard import render_leaderboard
+    >>> from uavbench.bench.report.leaderboard import render_leaderboard
     >>> paths = render_leaderboard("runs/results.sqlite", out_dir="leaderboards")
 
 For every family that has records, `leaderboards/<family>/` receives
@@ -21,7 +21,7 @@ failures, with their reasons listed under the table.
 
 Scores of one agent within a (family, protocol, tier) section pool its runs over the section's
 test tasks: the 95 % confidence intervals come from a bootstrap stratified by test task
-(`uavbench.bench.stats`), and P(improvement) is the probability that a run of the agent beats
+(`uavbench.bench.results.stats`), and P(improvement) is the probability that a run of the agent beats
 (has a lower J than) a run of the best reference on the same test task, averaged over tasks.
 """
 
@@ -35,10 +35,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
-from . import stats
-from .records import RunRecord
-from .stats import Interval
-from .tiers import TIERS
+from ..results import stats
+from ..results.records import RunRecord
+from ..results.stats import Interval
+from ..protocol.tiers import TIERS
 
 __all__ = [
     "AgentRow",
@@ -88,7 +88,7 @@ def _store_records(store: Any) -> list[dict[str, Any]]:
 
 
 def _read_store_file(path: Path) -> list[dict[str, Any]]:
-    from .store import Store
+    from ..results.store import Store
 
     with Store(path) as store:
         return _store_records(store)
@@ -125,7 +125,7 @@ def submission_standings(submissions_dir: str | Path, *, ledger: Any = None,
     harness's ledger, or a maintainer's signature under `key`) with the records to rank, or not, and why.
 
     `ledger`: an `integrity.Ledger`, its path, or None (no ledger: only signatures vouch)."""
-    from .integrity import Ledger, Standing, standing
+    from ..results.integrity import Ledger, Standing, standing
 
     root = Path(submissions_dir)
     out: list[Any] = []
@@ -518,7 +518,7 @@ def render_leaderboard(
     maintainer's signature under `key` (default `integrity.load_key()`) covers them; the others
     are listed as not ranked in `<out_dir>/README.md`, with the reason.
     """
-    from .integrity import DEFAULT_LEDGER, ledger_beside, load_key
+    from ..results.integrity import DEFAULT_LEDGER, ledger_beside, load_key
 
     out = Path(out_dir)
     records = load_records(store_or_records)
@@ -569,7 +569,7 @@ def _write_index(out: Path, boards: Mapping[str, Sequence[Board]], *, html: bool
     from .findings import section_finding
 
     lines = ["# Leaderboards", "", "One folder per task family; lower J is better. The finding is written from "
-             "the records of the family's last section (uavbench.bench.findings).", "",
+             "the records of the family's last section (uavbench.bench.report.findings).", "",
              "| family | sections | agents | best (mean J) | finding |", "|---|---|---|---|---|"]
     for family, sections in sorted(boards.items()):
         agents = sorted({row.label for b in sections for row in b.rows})

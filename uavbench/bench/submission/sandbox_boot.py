@@ -89,6 +89,6 @@ def main(job_path: str) -> int:
         print(f"unknown job kind {job.get('kind')!r}", file=sys.stderr)
         return 2
     prepare(job)
-    from uavbench.bench.sandbox import child_main
+    from uavbench.bench.submission.sandbox import child_main
 
     return child_main(job)

@@ -26,7 +26,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Callable
 
-from ..agents.base import Agent
+from ...agents.base import Agent
 
 __all__ = ["AgentFactory", "DescribedAgent", "load_agent", "check_agent_refs", "ENTRY_POINT_GROUP"]
 
@@ -92,7 +92,7 @@ class AgentFactory:
 
 
 def _elsewhere(**_: Any) -> Agent:
-    raise RuntimeError("this agent lives in its own process: build it there (uavbench.bench.remote)")
+    raise RuntimeError("this agent lives in its own process: build it there (uavbench.bench.submission.remote)")
 
 
 @dataclass(frozen=True)
@@ -186,7 +186,7 @@ def load_agent(ref: str) -> AgentFactory:
         if left.endswith(".py") or "/" in left or "\\" in left:
             return _from_file(ref, left, attr)
         return _from_module(ref, left, attr)
-    from ..agents import agent_spec, list_agents  # registers the references
+    from ...agents import agent_spec, list_agents  # registers the references
 
     if ref in list_agents():
         from .code_hash import registered_source
@@ -239,7 +239,7 @@ def _ref_problem(ref: str, known: list[str]) -> str | None:
 def check_agent_refs(refs: list[str] | tuple[str, ...]) -> None:
     """Refuse, before anything runs, the references that cannot name an agent (unknown names with their
     close matches, missing files, missing modules): one ValueError listing every problem."""
-    from ..agents import list_agents
+    from ...agents import list_agents
 
     known = list_agents() + sorted({ep.name for ep in _entry_points()})
     problems = [p for p in (_ref_problem(r, known) for r in refs) if p]

@@ -193,7 +193,7 @@ def plot_adaptation(board: "Board", path: str | Path) -> Path:
 
 
 def _axis_of(board: "Board"):
-    from ..tasks.axis import family_axis
+    from ...tasks.axis import family_axis
 
     return family_axis(board.family)
 
@@ -303,13 +303,13 @@ def render_episode(
     """
     import matplotlib.animation as animation
 
-    from ..agents.base import Agent, AgentContext
-    from ..core.dynamics import BatchedSim
-    from ..core.observe import make_observer
-    from ..envs.render import FrameRenderer, TrajectoryRecorder, draw_frame, save_trajectory_png
-    from ..tasks import make_task
-    from .loading import load_agent
-    from .records import eval_seed
+    from ...agents.base import Agent, AgentContext
+    from ...core.dynamics import BatchedSim
+    from ...core.observe import make_observer
+    from ...envs.render import FrameRenderer, TrajectoryRecorder, draw_frame, save_trajectory_png
+    from ...tasks import make_task
+    from ..protocol.loading import load_agent
+    from ..results.records import eval_seed
 
     if not isinstance(agent, Agent):
         agent = load_agent(str(agent)).make(seed=seed)
@@ -366,7 +366,7 @@ def render_episode(
                 raise RuntimeError(f"the episode did not end within {expected + 10} steps: please report this bug")
     finally:
         renderer.close()
-    from ..envs.session import episode_stats
+    from ...envs.session import episode_stats
 
     stats = dict(episode_stats(sim))
     save_trajectory_png(str(png), sim, whole.trails, title=f"{title}, J = {float(sim.objective[0]):.0f}")

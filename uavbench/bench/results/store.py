@@ -20,7 +20,8 @@ import sqlite3
 from pathlib import Path
 from typing import Any, Iterable
 
-from .records import RunRecord, utc_now
+from .provenance import utc_now
+from .records import RunRecord
 
 __all__ = ["Store", "DEFAULT_STORE", "StoreError", "open_sqlite"]
 

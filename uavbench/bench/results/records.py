@@ -1,4 +1,4 @@
-"""The record of one run of protocol v0 (`RunRecord`), its config hash and the run's provenance.
+"""The record of one run of protocol v0 (`RunRecord`): its schema, canonical JSON and evaluation seed.
 
 One *run* is one cell (agent, task variant, test index, seed, tier). Its record is a flat,
 JSON-ready dataclass whose schema is documented in docs/protocol.md ("The run record"); the
@@ -7,32 +7,19 @@ results store keeps it, and the leaderboards export it as `leaderboards/<family>
     >>> rec = RunRecord.from_json(text)         # a ValueError names a missing or unknown field
     >>> rec.to_json() == text                   # canonical: sorted keys, no NaN
 
-`config_hash` is the sha256 of everything that can change a score (`cell_config`); `run_id` is
-its first 16 hex digits. Re-running a cell with the same config is a no-op (resume).
+A record's `config_hash` (protocol/config.py) is the sha256 of everything that can change its
+score; its `run_id` the first 16 hex digits. The provenance it carries: results/provenance.py.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import datetime as _dt
-import hashlib
 import json
 import math
-import os
-import platform
-import subprocess
 from dataclasses import dataclass, field
-from functools import lru_cache
-from importlib import metadata, resources
-from pathlib import Path
 from typing import Any
 
-from .tiers import Tier
-
-__all__ = [
-    "PROTOCOL", "SCHEMA_VERSION", "STATUSES", "METRIC_KEYS", "RunRecord", "cell_config", "config_hash",
-    "run_id_of", "eval_seed", "manifest_hash", "package_versions", "git_commit", "utc_now",
-]
+__all__ = ["PROTOCOL", "SCHEMA_VERSION", "STATUSES", "METRIC_KEYS", "RunRecord", "eval_seed"]
 
 #: The protocol these records follow (docs/protocol.md); bumped by any change that can change a score.
 PROTOCOL = "uavbench-protocol-v0"
@@ -165,91 +152,3 @@ def _clean(value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
-
-
-# ---------------------------------------------------------------------------------- hashing
-def cell_config(*, agent_ref: str, agent_source: str, task_id: str, index: int, seed: int, tier: Tier,
-                manifest: str, split: str = "test") -> dict[str, Any]:
-    """Everything that can change the scores of one cell (what `config_hash` hashes).
-
-    `agent_source` pins the agent's code where the package version does not (the sha256 of a
-    submission file, an entry point's distribution and version; empty for registered names).
-    The package version and git commit are *not* part of it: re-running after an unrelated
-    commit resumes instead of recomputing (they are recorded in every record).
-    """
-    return {
-        "protocol": PROTOCOL,
-        "agent_ref": agent_ref,
-        "agent_source": agent_source,
-        "task_id": task_id,
-        "split": split,
-        "index": int(index),
-        "seed": int(seed),
-        "eval_seed": eval_seed(seed),
-        "tier": {f.name: getattr(tier, f.name) for f in dataclasses.fields(tier) if f.name != "description"},
-        "manifest_hash": manifest,
-    }
-
-
-def config_hash(config: dict[str, Any]) -> str:
-    """sha256 hex of the canonical JSON (sorted keys, no spaces) of `config`."""
-    text = json.dumps(config, sort_keys=True, separators=(",", ":"), allow_nan=False)
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
-
-
-def run_id_of(config_sha: str) -> str:
-    return config_sha[:16]
-
-
-# ---------------------------------------------------------------------------------- provenance
-@lru_cache(maxsize=1)
-def manifest_hash() -> str:
-    """sha256 of the shipped test manifest (uavbench/tasks/test_manifest.json)."""
-    data = resources.files("uavbench.tasks").joinpath("test_manifest.json").read_bytes()
-    return hashlib.sha256(data).hexdigest()
-
-
-def _version(dist: str) -> str | None:
-    try:
-        return metadata.version(dist)
-    except metadata.PackageNotFoundError:
-        return None
-
-
-@lru_cache(maxsize=1)
-def package_versions() -> dict[str, str]:
-    """Versions of uavbench, python, numpy and, where installed, torch, numba, gymnasium (no import)."""
-    from .. import __version__
-    import numpy
-
-    out = {"uavbench": __version__, "python": platform.python_version(), "numpy": numpy.__version__}
-    for dist in ("torch", "numba", "gymnasium", "stable-baselines3"):
-        v = _version(dist)
-        if v is not None:
-            out[dist] = v
-    from ..numerics import PINNED
-
-    kernels = ",".join(f"{k}={os.environ[k]}" for k in PINNED if os.environ.get(k))
-    if kernels:
-        out["float_kernels"] = kernels  # the pinned float kernels (uavbench/numerics.py)
-    return out
-
-
-@lru_cache(maxsize=1)
-def git_commit() -> str | None:
-    """HEAD of the git checkout holding this uavbench ("+dirty" if it has changes), else None."""
-    root = Path(__file__).resolve().parents[2]
-    if not (root / ".git").exists():
-        return None
-    try:
-        head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
-                              timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=10).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return head + ("+dirty" if dirty else "") if head else None
-
-
-def utc_now() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")

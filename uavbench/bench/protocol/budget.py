@@ -28,10 +28,10 @@ import numpy as np
 from gymnasium.vector import VectorWrapper
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
-from ..core.dynamics import BatchedSim
-from ..envs.parallel import AoIParallelEnv
-from ..envs.single import AoIEnv
-from ..envs.vector import AoIVectorEnv
+from ...core.dynamics import BatchedSim
+from ...envs.parallel import AoIParallelEnv
+from ...envs.single import AoIEnv
+from ...envs.vector import AoIVectorEnv
 
 __all__ = [
     "BudgetExceeded", "StepMeter", "metering", "EnvFactory", "adaptation_env",
@@ -243,7 +243,7 @@ class MeteredVectorEnv(_Budgeted, VectorWrapper):
 
 # --------------------------------------------------------------------------------- factories
 def _tasks_of(task: Any) -> list[Any]:
-    from ..tasks import Task
+    from ...tasks import Task
 
     if isinstance(task, Task):
         return [task]

@@ -20,13 +20,13 @@ from typing import TYPE_CHECKING, Any, Callable, Optional
 
 import numpy as np
 
-from ..agents.base import Agent
-from ..agents.evaluate import EvalResult, evaluate
+from ...agents.base import Agent
+from ...agents.evaluate import EvalResult, evaluate
 from .budget import BudgetExceeded, EnvFactory, MeteredParallelEnv, StepMeter, adaptation_env, metering
 from .loading import load_agent
 
 if TYPE_CHECKING:
-    from .protocol import Job
+    from .job import Job
 
 __all__ = ["AgentHost", "LocalHost", "TrainTasks", "Failure", "Progress", "one_line", "tb_tail", "safe_message"]
 
@@ -95,7 +95,7 @@ class TrainTasks(Sequence):
     """The train tasks of a variant, built on first access (there may be hundreds)."""
 
     def __init__(self, task_id: str) -> None:
-        from ..tasks import n_tasks
+        from ...tasks import n_tasks
 
         self.task_id = task_id
         self._n = n_tasks(task_id, "train")
@@ -113,7 +113,7 @@ class TrainTasks(Sequence):
         if not 0 <= j < self._n:
             raise IndexError(f"train task {i} out of range (there are {self._n})")
         if j not in self._cache:
-            from ..tasks import make_task
+            from ...tasks import make_task
 
             self._cache[j] = make_task(self.task_id, "train", j)
         return self._cache[j]
@@ -225,7 +225,7 @@ class LocalHost(AgentHost):
             self._pre.violation = None  # the pre-training itself was clean; a later misuse counts against this cell
 
     def begin_cell(self, task_id: str, index: int, on_progress: Progress | None) -> None:
-        from ..tasks import make_task
+        from ...tasks import make_task
 
         self._meter = StepMeter("adapt", 0, on_progress=on_progress)
         self._env = adaptation_env(make_task(task_id, "test", index), self._meter, self.obs_mode)

@@ -18,13 +18,13 @@ from typing import Any, Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from ..agents.base import Agent, AgentContext
-from ..core.layout import Layout, compile_layout
-from ..core.params import SystemParams
-from .budget import BudgetExceeded
+from ...agents.base import Agent, AgentContext
+from ...core.layout import Layout, compile_layout
+from ...core.params import SystemParams
+from ..protocol.budget import BudgetExceeded
 from .channel import Channel, ChannelClosed, Opaque
-from .host import LocalHost, _type_name, safe_message
-from .loading import load_agent
+from ..protocol.host import LocalHost, _type_name, safe_message
+from ..protocol.loading import load_agent
 
 __all__ = ["serve", "MirrorSim", "describe"]
 
@@ -105,7 +105,7 @@ class _Server:
         return {"agent": describe(str(h["ref"]))}, None
 
     def build(self, h: dict[str, Any], a: Arrays) -> tuple[dict[str, Any], Arrays | None]:
-        from .protocol import Job
+        from ..protocol.job import Job
 
         self.host.build(Job.from_dict(h["job"]), int(h.get("threads", 1)))
         return {"privileged": self.host.privileged, "obs_mode": str(self.host.obs_mode)}, None
@@ -141,7 +141,7 @@ class _Server:
         privileged = bool(h["privileged"])
         layouts = params = None
         if privileged:  # the sensor map a privileged agent may read, built here as the harness builds it
-            from ..tasks import make_task
+            from ...tasks import make_task
 
             task = make_task(str(h["task_id"]), str(h["split"]), int(h["index"]))
             params = task.params

@@ -1,6 +1,6 @@
 """Third-party submissions: `submit` scores an agent kept in the sandbox and files it; `verify` re-runs it.
 
-    >>> from uavbench.bench.submission import submit, verify
+    >>> from uavbench.bench.submission.submit import submit, verify
     >>> sub = submit("examples/nearest_stale_agent.py:NearestStaleAgent", name="nearest-stale", tier="smoke")
     >>> sub.status, sub.folder                  # "accepted", leaderboards/submissions/nearest-stale
     >>> verify(sub.folder).ok                   # True: the scores are reproduced, the hash matches
@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from .integrity import Ledger, check_signature, ledger_beside, load_key, sign, standing
+from ..results.integrity import Ledger, check_signature, ledger_beside, load_key, sign, standing
 from .logcap import LOG_CAP_BYTES, read_capped
 from .sandbox import Limits, SandboxResult, harness_dir
 
@@ -76,7 +76,7 @@ KEEP_RUN_CAP_BYTES = 16 * 1024 * 1024
 
 def tier_limits(tier: str) -> Limits:
     """The sandbox limits of a tier: what `submit` uses by default and `verify` always re-runs under."""
-    from .tiers import get_tier
+    from ..protocol.tiers import get_tier
 
     t = get_tier(tier)
     return Limits(memory_mb=t.memory_mb, timeout_s=t.timeout_s)
@@ -174,7 +174,7 @@ def _module_file(ref: str, extra_paths: Sequence[str]) -> Path | None:
 def _entry_point_file(ref: str) -> tuple[Path | None, str]:
     from importlib import metadata
 
-    from .loading import ENTRY_POINT_GROUP
+    from ..protocol.loading import ENTRY_POINT_GROUP
 
     for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
         if ep.name == ref:
@@ -250,8 +250,8 @@ def submit(
     (default: `submissions.sqlite` beside the store) and, with `key` (default: `load_key()`),
     signed. A name already filed is an error unless `force`.
     """
-    from ..tasks import task_spec
-    from .tiers import get_tier
+    from ...tasks import task_spec
+    from ..protocol.tiers import get_tier
 
     if not isinstance(name, str) or not _NAME.match(name):
         raise ValueError(f"submission name must be 1-64 letters, digits, '.', '_' or '-' (not first), got {name!r}")
@@ -267,7 +267,7 @@ def submit(
     limits = limits or tier_limits(tier_obj.name)
     run_timeout_s = float(run_timeout_s if run_timeout_s is not None else limits.timeout_s)
     out = Path(out_dir)
-    from .leaderboard import SUBMISSIONS_DIR
+    from ..report.leaderboard import SUBMISSIONS_DIR
 
     folder = out / SUBMISSIONS_DIR / name
     if (folder / "metadata.json").exists() and not force:
@@ -331,13 +331,14 @@ def _submit(agent_ref: str, name: str, tier_obj: Any, tasks: list[str], seeds: S
             indices: Sequence[int] | None, out: Path, folder: Path, staging: Path, store: Any, limits: Limits,
             run_timeout_s: float, executor: str, render: bool, keep_run_dir: bool, sandbox: str,
             ledger: str | Path | None, key: bytes | None) -> Submission:
-    from .records import PROTOCOL, git_commit, manifest_hash, package_versions, utc_now
+    from ..results.provenance import git_commit, manifest_hash, package_versions, utc_now
+    from ..results.records import PROTOCOL
 
     run_ref, info, extra, error = _resolve_agent(agent_ref, staging)
     if error:
         return Submission(name, "rejected", error, folder, {}, [])
     if store is None:
-        from .store import DEFAULT_STORE
+        from ..results.store import DEFAULT_STORE
 
         store = DEFAULT_STORE if Path(DEFAULT_STORE).exists() else None
     run_dir = _mkdir(staging / "run")
@@ -401,7 +402,7 @@ def _submit(agent_ref: str, name: str, tier_obj: Any, tasks: list[str], seeds: S
         book.record(name, records, "submit")
     sub = Submission(name, "accepted", "", folder, meta, records, res)
     if render:
-        from .leaderboard import render_leaderboard
+        from ..report.leaderboard import render_leaderboard
 
         sub.rendered = render_leaderboard(store if store is not None else out, out, ledger=ledger_path, key=key)
     return sub
@@ -506,7 +507,7 @@ def verify(
     and curve steps must match exactly; the reason of a failed run is not compared. A successful
     re-run is recorded in the ledger (the leaderboard may then rank it).
     """
-    from .integrity import DEFAULT_LEDGER
+    from ..results.integrity import DEFAULT_LEDGER
 
     folder = Path(folder)
     meta_path = folder / "metadata.json"
@@ -580,7 +581,7 @@ def verify(
         if src is None or _sha256_file(src) != meta["agent_sha256"]:
             reasons.append(f"the agent's source ({src or meta.get('agent_file')}) is missing or no longer "
                            "matches agent_sha256")
-    from .records import package_versions
+    from ..results.provenance import package_versions
 
     if meta.get("versions") != package_versions():
         warnings.append(f"versions differ from the submission's ({meta.get('versions')} vs {package_versions()}): "

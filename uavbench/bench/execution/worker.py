@@ -1,4 +1,4 @@
-"""The process one job of the local executor runs in: `python -m uavbench.bench.worker FD PPID MEMORY_MB THREADS`.
+"""The process one job of the local executor runs in: `python -m uavbench.bench.execution.worker FD PPID MEMORY_MB THREADS`.
 
 It reads `{"job": ..., "store": path}` as JSON on stdin, limits its own address space to
 MEMORY_MB (0: no limit), arranges to be killed when its parent dies (Linux), runs the job
@@ -15,7 +15,7 @@ import signal
 import sys
 
 
-def _die_with_parent(parent_pid: int) -> None:
+def die_with_parent(parent_pid: int) -> None:
     """Ask Linux to SIGKILL this process when its parent exits; exit now if it already has."""
     try:
         import ctypes
@@ -61,7 +61,7 @@ def limit_memory(memory_mb: int) -> None:
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     fd, parent_pid, memory_mb, threads = int(args[0]), int(args[1]), int(args[2]), int(args[3])
-    _die_with_parent(parent_pid)
+    die_with_parent(parent_pid)
     limit_memory(memory_mb)
     out = os.fdopen(fd, "w", buffering=1, encoding="utf-8")
 
@@ -70,8 +70,9 @@ def main(argv: list[str] | None = None) -> int:
         out.flush()
 
     payload = json.loads(sys.stdin.read())
-    from .protocol import Job, run_job
-    from .store import Store
+    from ..protocol.job import Job
+    from ..protocol.phases import run_job
+    from ..results.store import Store
 
     job = Job.from_dict(payload["job"])
     store = Store(payload["store"])

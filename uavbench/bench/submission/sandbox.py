@@ -557,9 +557,9 @@ def child_main(job: dict[str, Any] | str) -> int:
         job = json.loads(Path(job).read_text(encoding="utf-8"))
     sock = socket.socket(fileno=int(job["fd"]))
     if job.get("parent_pid") is not None:  # bwrap's --die-with-parent does this in its sandbox
-        from .worker import _die_with_parent
+        from ..execution.worker import die_with_parent
 
-        _die_with_parent(int(job["parent_pid"]))
+        die_with_parent(int(job["parent_pid"]))
     try:
         if job.get("landlock", True):
             enforcement = restrict_writes([job["run_dir"]])

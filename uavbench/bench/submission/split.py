@@ -24,15 +24,18 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from .executors import _Executor, _Tracker
-from .loading import DescribedAgent
-from .progress import ProgressUI
-from .protocol import Job, _baselines, _indices, failure_record, run_job, run_protocol
+from ..execution.executor import Executor, Tracker
+from ..protocol.loading import DescribedAgent
+from ..execution.progress import ProgressUI
+from ..execution.run import run_protocol
+from ..protocol.job import Job, failure_record
+from ..protocol.phases import run_job
+from ..protocol.planning import baselines, test_indices
 from .remote import AgentError, AgentProcessLost, RemoteHost
 from .sandbox import (Limits, SandboxResult, _isolation, _tail, changed_paths, choose_sandbox, harness_dir, rlimits_of,
                       snapshot, spawn_sandboxed)
-from .store import Store
-from .tiers import get_tier
+from ..results.store import Store
+from ..protocol.tiers import get_tier
 
 __all__ = ["SplitExecutor", "SplitRun", "run_split"]
 
@@ -46,7 +49,7 @@ class SplitRun:
     load_error: dict[str, Any] | None
 
 
-class SplitExecutor(_Executor):
+class SplitExecutor(Executor):
     """Runs each job with its agent in a sandboxed process of its own (`connect()`), the protocol here.
 
     `first`: an already started host, used for the first job. `broken`: a reason every cell fails with
@@ -61,7 +64,7 @@ class SplitExecutor(_Executor):
         self.broken = broken
         self.losses: list[AgentProcessLost] = []
 
-    def _fail(self, tr: _Tracker, reason: str, store: Store, ui: ProgressUI) -> None:
+    def _fail(self, tr: Tracker, reason: str, store: Store, ui: ProgressUI) -> None:
         for cell in tr.job.cells:
             if cell.index not in tr.done:
                 store.add(failure_record(tr.job, cell, "failed", reason, wall_s=time.monotonic() - tr.started),
@@ -71,7 +74,7 @@ class SplitExecutor(_Executor):
     def run(self, jobs: list[Job], store: Store, ui: ProgressUI) -> None:
         queue: deque[Job] = deque(jobs)
         while queue:
-            tr = _Tracker(queue.popleft(), 0, time.monotonic() + self.timeout_s)
+            tr = Tracker(queue.popleft(), 0, time.monotonic() + self.timeout_s)
             if self.broken is not None:
                 self._fail(tr, self.broken, store, ui)
                 continue
@@ -84,7 +87,7 @@ class SplitExecutor(_Executor):
                     self._event(tr, event, store, ui, write=True)
                     host.phase_deadline = tr.deadline
             except Exception as exc:  # a fault of the harness's own (never the agent's): file it, go on
-                from .host import one_line
+                from ..protocol.host import one_line
 
                 self._fail(tr, f"harness error: {one_line(exc)}", store, ui)
             except AgentProcessLost as lost:
@@ -148,8 +151,8 @@ def _warm_baselines(db: Store, tasks: Sequence[str], tier_name: str, seeds: Sequ
     tier = get_tier(tier_name)
     for task_id in tasks:
         for seed in (range(tier.seeds) if seeds is None else seeds):
-            for index in _indices(task_id, tier, indices):
-                _baselines(db, task_id, index, int(seed), tier.eval_episodes)
+            for index in test_indices(task_id, tier, indices):
+                baselines(db, task_id, index, int(seed), tier.eval_episodes)
 
 
 def run_split(agent_ref: str, tasks: Sequence[str], tier: str, *, run_dir: Path, limits: Limits,

@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
-from .records import RunRecord
+from ..results.records import RunRecord
 
 __all__ = ["ProgressUI", "write_curves"]
 

@@ -169,7 +169,7 @@ def is_reference(agent_ref: str) -> bool:
     """True for a registered reference (a plain name in uavbench's agent registry)."""
     if ":" in agent_ref:
         return False
-    from ..agents import list_agents
+    from ...agents import list_agents
 
     return agent_ref in list_agents()
 

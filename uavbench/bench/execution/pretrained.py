@@ -20,11 +20,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from .loading import load_agent
-from .host import LocalHost
-from .protocol import Job, _preload
-from .records import PROTOCOL, git_commit, manifest_hash, package_versions, utc_now
-from .tiers import get_tier
+from ..protocol.loading import load_agent
+from ..protocol.host import LocalHost
+from ..protocol.job import Job
+from ..protocol.planning import preload_modules
+from ..results.provenance import git_commit, manifest_hash, package_versions, utc_now
+from ..results.records import PROTOCOL
+from ..protocol.tiers import get_tier
 
 __all__ = ["PretrainResult", "checkpoint_dir", "pretrain_and_save"]
 
@@ -66,7 +68,7 @@ def pretrain_and_save(agent_refs: Sequence[str], task_ids: Sequence[str], tier: 
         for task_id in task_ids:
             for seed in seeds:
                 job = Job(ref, factory.load_ref, factory.name, bool(factory.privileged), task_id, int(seed),
-                          tier_obj.name, (), context, _preload(factory))
+                          tier_obj.name, (), context, preload_modules(factory))
                 results.append(_one(job, Path(out), on_progress, on_start, overwrite))
     return results
 
