@@ -54,8 +54,6 @@ def run_protocol(
     Cells already recorded are skipped (failed ones too, unless `retry_failed`).
     """
     from ...tasks import task_spec
-    from ..execution.executors import make_executor
-    from ..execution.progress import ProgressUI
 
     tier_obj = get_tier(tier)
     seeds = list(range(tier_obj.seeds)) if seeds is None else [int(s) for s in seeds]

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-__all__ = ["KEY_ENV", "KEY_FILE_ENV", "DEFAULT_LEDGER", "Ledger", "Standing", "load_key", "sign", "check_signature",
+__all__ = ["canonical_json", "results_sha256", "KEY_ENV", "KEY_FILE_ENV", "DEFAULT_LEDGER", "Ledger", "Standing", "load_key", "sign", "check_signature",
            "signed_payload", "standing", "ledger_beside"]
 
 KEY_ENV = "UAVBENCH_SIGNING_KEY"
@@ -39,6 +39,16 @@ KEY_FILE_ENV = "UAVBENCH_SIGNING_KEY_FILE"
 DEFAULT_LEDGER = Path("runs") / "submissions.sqlite"
 _ALG = "hmac-sha256"
 
+
+
+def canonical_json(value: Any) -> bytes:
+    """The canonical JSON bytes of `value`: sorted keys, no spaces, UTF-8, no NaN."""
+    return json.dumps(value, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False).encode("utf-8")
+
+
+def results_sha256(results: Sequence[Mapping[str, Any]]) -> str:
+    """sha256 hex of the canonical JSON of a submission's results (its list of run records)."""
+    return hashlib.sha256(canonical_json(list(results))).hexdigest()
 
 def _canonical(value: Any) -> bytes:
     return json.dumps(value, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False).encode()
@@ -114,7 +124,6 @@ class Ledger:
     def record(self, name: str, results: Sequence[Mapping[str, Any]], source: str) -> None:
         """Keep `results` (the harness's own records) as submission `name`'s; `source`: "submit" or "verify"."""
         from .provenance import utc_now
-        from ..submission.submit import results_sha256
 
         with self._db:
             self._db.execute("INSERT OR REPLACE INTO submissions VALUES (?, ?, ?, ?, ?)",
@@ -160,7 +169,6 @@ class Standing:
 
 def standing(meta: Mapping[str, Any], *, ledger: Ledger | None, key: bytes | None) -> Standing:
     """Check a submission's metadata against the ledger and the signature (module doc)."""
-    from ..submission.submit import results_sha256
 
     name = str(meta.get("name") or "")
     results = meta.get("results") if isinstance(meta.get("results"), list) else []
