@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 
 from uavbench.bench.execution.run import run_protocol
-from uavbench.bench.submission.sandbox import Limits, landlock_abi
+from uavbench.bench.submission.landlock import landlock_abi
+from uavbench.bench.submission.sandbox import Limits
 from uavbench.bench.results.store import Store
 from uavbench.bench.submission.submit import results_sha256, submit, verify
 from uavbench.cli import main

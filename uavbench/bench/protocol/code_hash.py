@@ -18,8 +18,8 @@ from typing import Any
 
 __all__ = ["registered_source", "normalized_source"]
 
-_AGENTS = Path(__file__).resolve().parents[1] / "agents"
-_CORE = Path(__file__).resolve().parents[1] / "core"
+_AGENTS = Path(__file__).resolve().parents[2] / "agents"
+_CORE = Path(__file__).resolve().parents[2] / "core"
 
 
 def normalized_source(path: Path) -> bytes:

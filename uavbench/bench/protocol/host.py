@@ -28,7 +28,7 @@ from .loading import load_agent
 if TYPE_CHECKING:
     from .job import Job
 
-__all__ = ["AgentHost", "LocalHost", "TrainTasks", "Failure", "Progress", "one_line", "tb_tail", "safe_message"]
+__all__ = ["AgentHost", "LocalHost", "TrainTasks", "Failure", "Progress", "one_line", "tb_tail", "safe_message", "type_name"]
 
 #: How a phase of the agent's own code ended badly: (status, reason, traceback or None).
 Failure = tuple[str, str, Optional[str]]
@@ -36,7 +36,8 @@ Failure = tuple[str, str, Optional[str]]
 Progress = Callable[[int, int], None]
 
 
-def _type_name(exc: BaseException) -> str:
+def type_name(exc: BaseException) -> str:
+    """The name of an exception's type (at most 100 characters), "Exception" when it has none."""
     name = getattr(type(exc), "__name__", None)
     return name[:100] if isinstance(name, str) else "Exception"
 
@@ -50,13 +51,13 @@ def safe_message(exc: BaseException, limit: int = 2000) -> str:
             raise TypeError("__str__ returned a non-string")
         return text[:limit]
     except Exception:
-        return f"exception of type {_type_name(exc)} (its message could not be printed)"
+        return f"exception of type {type_name(exc)} (its message could not be printed)"
 
 
 def one_line(exc: BaseException) -> str:
     """`Type: first line of the message` of an exception (the name the agent's process gave, if remote)."""
     remote = getattr(exc, "type_name", None)
-    name = remote if isinstance(remote, str) and remote else _type_name(exc)
+    name = remote if isinstance(remote, str) and remote else type_name(exc)
     text = safe_message(exc).strip().splitlines()
     return f"{name}: {text[0] if text else ''}".rstrip(": ")[:500]
 

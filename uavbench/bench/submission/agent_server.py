@@ -23,7 +23,7 @@ from ...core.layout import Layout, compile_layout
 from ...core.params import SystemParams
 from ..protocol.budget import BudgetExceeded
 from .channel import Channel, ChannelClosed, Opaque
-from ..protocol.host import LocalHost, _type_name, safe_message
+from ..protocol.host import LocalHost, type_name, safe_message
 from ..protocol.loading import load_agent
 
 __all__ = ["serve", "MirrorSim", "describe"]
@@ -80,7 +80,7 @@ def _error(exc: BaseException) -> dict[str, Any]:
         tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))[-4000:]
     except Exception:
         tb = "(the traceback could not be printed)"
-    out: dict[str, Any] = {"type": _type_name(exc), "message": safe_message(exc), "traceback": tb}
+    out: dict[str, Any] = {"type": type_name(exc), "message": safe_message(exc), "traceback": tb}
     if isinstance(exc, BudgetExceeded):
         out.update(budget=True, phase=str(exc.phase), limit=int(exc.limit), used=int(exc.used),
                    requested=int(exc.requested))

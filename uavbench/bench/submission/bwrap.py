@@ -88,7 +88,7 @@ def _covered(path: str, roots: Sequence[str]) -> bool:
 def readable_paths(python: str, extra: Sequence[str | Path] = ()) -> list[Path]:
     """The host paths a sandboxed Python needs to read: its installation, the installed packages,
     uavbench itself and `extra` (the agent's folders), each once (a path under another is left out)."""
-    package = Path(__file__).resolve().parents[1]
+    package = Path(__file__).resolve().parents[2]
     candidates = [sys.base_prefix, sys.base_exec_prefix, sys.prefix, sys.exec_prefix,
                   str(Path(python).parent.parent), str(Path(os.path.realpath(python)).parent.parent)]
     try:

@@ -50,11 +50,9 @@ BLAS/OpenMP pool), and no seccomp filter: a kernel bug is still an escape.
 
 from __future__ import annotations
 
-import ctypes
 import hashlib
 import json
 import os
-import platform
 import shutil
 import signal
 import socket
@@ -66,9 +64,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
-__all__ = ["Limits", "SandboxResult", "SandboxedProcess", "spawn_sandboxed", "rlimits_of", "landlock_abi",
-           "restrict_writes", "snapshot", "changed_paths", "choose_sandbox", "SandboxUnavailable", "SANDBOXES",
-           "harness_dir"]
+__all__ = ["Limits", "SandboxResult", "SandboxedProcess", "spawn_sandboxed", "rlimits_of", "choose_sandbox",
+           "SandboxUnavailable", "SANDBOXES", "harness_dir", "isolation_notes", "read_tail"]
 
 _MB = 1024 * 1024
 
@@ -117,140 +114,6 @@ class SandboxResult:
         return asdict(self)
 
 
-# Landlock ---------------------------------------------------------------------------------------
-_SYS_CREATE_RULESET, _SYS_ADD_RULE, _SYS_RESTRICT_SELF = 444, 445, 446  # the same on every Linux arch
-_PR_SET_NO_NEW_PRIVS = 38
-_RULE_PATH_BENEATH = 1
-_FS = {  # LANDLOCK_ACCESS_FS_*
-    "WRITE_FILE": 1 << 1, "REMOVE_DIR": 1 << 4, "REMOVE_FILE": 1 << 5, "MAKE_CHAR": 1 << 6, "MAKE_DIR": 1 << 7,
-    "MAKE_REG": 1 << 8, "MAKE_SOCK": 1 << 9, "MAKE_FIFO": 1 << 10, "MAKE_BLOCK": 1 << 11, "MAKE_SYM": 1 << 12,
-    "REFER": 1 << 13, "TRUNCATE": 1 << 14,
-}
-_NET_BIND_TCP, _NET_CONNECT_TCP = 1 << 0, 1 << 1
-_SCOPE_SIGNAL = 1 << 1
-
-
-class _RulesetAttr(ctypes.Structure):
-    _fields_ = [("handled_access_fs", ctypes.c_uint64), ("handled_access_net", ctypes.c_uint64),
-                ("scoped", ctypes.c_uint64)]
-
-
-class _PathBeneathAttr(ctypes.Structure):
-    _pack_ = 1
-    _fields_ = [("allowed_access", ctypes.c_uint64), ("parent_fd", ctypes.c_int32)]
-
-
-def _libc() -> Any:
-    libc = ctypes.CDLL(None, use_errno=True)
-    libc.syscall.restype = ctypes.c_long
-    return libc
-
-
-def landlock_abi() -> int:
-    """The Landlock ABI version of the running kernel (0 when unavailable or not Linux)."""
-    if sys.platform != "linux" or platform.machine() not in ("x86_64", "aarch64", "arm64", "riscv64"):
-        return 0
-    try:
-        abi = _libc().syscall(_SYS_CREATE_RULESET, None, ctypes.c_size_t(0), ctypes.c_uint32(1))
-    except (OSError, AttributeError):
-        return 0
-    return int(abi) if abi > 0 else 0
-
-
-def restrict_writes(allowed_dirs: Sequence[str | Path]) -> dict[str, Any]:
-    """Restrict this process and its future children with Landlock: writes only under `allowed_dirs`
-    (plus device files and /dev/shm), no TCP (ABI >= 4), no signals out of the sandbox (ABI >= 6).
-
-    Returns what was enforced ({"landlock_abi": 0} and nothing else when Landlock is missing).
-    Irreversible for the process.
-    """
-    abi = landlock_abi()
-    if abi < 1:
-        return {"landlock_abi": 0, "writes": "not restricted (no Landlock)", "tcp": "allowed", "signals": "allowed"}
-    fs = 0
-    for name, bit in _FS.items():
-        if name == "REFER" and abi < 2 or name == "TRUNCATE" and abi < 3:
-            continue
-        fs |= bit
-    attr = _RulesetAttr(fs, (_NET_BIND_TCP | _NET_CONNECT_TCP) if abi >= 4 else 0, _SCOPE_SIGNAL if abi >= 6 else 0)
-    size = 24 if abi >= 6 else 16 if abi >= 4 else 8
-    libc = _libc()
-    ruleset = libc.syscall(_SYS_CREATE_RULESET, ctypes.byref(attr), ctypes.c_size_t(size), ctypes.c_uint32(0))
-    if ruleset < 0:
-        raise OSError(ctypes.get_errno(), f"landlock_create_ruleset: {os.strerror(ctypes.get_errno())}")
-    try:
-        file_rights = _FS["WRITE_FILE"] | (_FS["TRUNCATE"] if abi >= 3 else 0)
-        rules: list[tuple[str, int]] = [(str(Path(d).resolve()), fs) for d in allowed_dirs]
-        rules += [("/dev/shm", fs), ("/dev", file_rights)]
-        for path, access in rules:
-            if not os.path.exists(path):
-                continue
-            fd = os.open(path, os.O_PATH | os.O_CLOEXEC)
-            try:
-                rule = _PathBeneathAttr(access if os.path.isdir(path) else access & file_rights, fd)
-                if libc.syscall(_SYS_ADD_RULE, ruleset, _RULE_PATH_BENEATH, ctypes.byref(rule), 0) < 0:
-                    raise OSError(ctypes.get_errno(), f"landlock_add_rule {path}: {os.strerror(ctypes.get_errno())}")
-            finally:
-                os.close(fd)
-        if libc.prctl(_PR_SET_NO_NEW_PRIVS, 1, 0, 0, 0) != 0:
-            raise OSError(ctypes.get_errno(), "prctl(PR_SET_NO_NEW_PRIVS)")
-        if libc.syscall(_SYS_RESTRICT_SELF, ruleset, 0) < 0:
-            raise OSError(ctypes.get_errno(), f"landlock_restrict_self: {os.strerror(ctypes.get_errno())}")
-    finally:
-        os.close(ruleset)
-    return {
-        "landlock_abi": abi,
-        "writes": f"only under {[str(Path(d).resolve()) for d in allowed_dirs]}, /dev/shm and device files",
-        "tcp": "blocked" if abi >= 4 else "allowed (Landlock ABI < 4)",
-        "signals": "scoped to the sandbox" if abi >= 6 else "allowed (Landlock ABI < 6)",
-    }
-
-
-# Watching folders -------------------------------------------------------------------------------
-def snapshot(roots: Sequence[str | Path], exclude: Sequence[str | Path] = (),
-             limit: int = 200_000) -> dict[str, tuple[int, int]]:
-    """{path: (mtime_ns, size)} of the files under `roots` (a file root is itself), skipping `exclude`."""
-    skip = [str(Path(e).resolve()) for e in exclude]
-    out: dict[str, tuple[int, int]] = {}
-
-    def excluded(p: str) -> bool:
-        return any(p == s or p.startswith(s + os.sep) for s in skip)
-
-    for root in roots:
-        root = Path(root).resolve()
-        if root.is_file():
-            st = root.stat()
-            out[str(root)] = (st.st_mtime_ns, st.st_size)
-            continue
-        if not root.is_dir():
-            continue
-        for dirpath, dirnames, filenames in os.walk(root):
-            if excluded(dirpath):
-                dirnames[:] = []
-                continue
-            dirnames[:] = [d for d in dirnames if d not in (".git", "__pycache__", ".venv")]
-            for name in filenames:
-                p = os.path.join(dirpath, name)
-                if excluded(p):
-                    continue
-                try:
-                    st = os.lstat(p)
-                except OSError:
-                    continue
-                out[p] = (st.st_mtime_ns, st.st_size)
-                if len(out) >= limit:
-                    return out
-    return out
-
-
-def changed_paths(before: dict[str, tuple[int, int]], after: dict[str, tuple[int, int]]) -> list[str]:
-    """The files created, changed or removed between two snapshots, as 'created|changed|removed: path'."""
-    out = [f"created: {p}" for p in sorted(set(after) - set(before))]
-    out += [f"changed: {p}" for p in sorted(set(after) & set(before)) if after[p] != before[p]]
-    out += [f"removed: {p}" for p in sorted(set(before) - set(after))]
-    return out
-
-
 # The parent side --------------------------------------------------------------------------------
 #: The sandboxes `spawn_sandboxed` knows: "auto" is bwrap where it works, else landlock.
 SANDBOXES = ("auto", "bwrap", "landlock")
@@ -292,7 +155,7 @@ def _seed_numba_cache(cache_dir: Path) -> None:
     """Copy uavbench's compiled Numba kernels into the child's own cache folder (NUMBA_CACHE_DIR), where
     Numba looks for them (`<folder name>_<sha1 of the source folder>`): the child loads them instead
     of compiling, and never writes to the package's __pycache__."""
-    package = Path(__file__).resolve().parents[1]
+    package = Path(__file__).resolve().parents[2]
     cache_dir.mkdir(parents=True, exist_ok=True)
     for pycache in package.glob("**/__pycache__"):
         files = [f for f in pycache.iterdir() if f.suffix in (".nbi", ".nbc")]
@@ -308,7 +171,7 @@ def _seed_numba_cache(cache_dir: Path) -> None:
 def _child_env(run_dir: Path, python: str, *, harness_pythonpath: bool) -> dict[str, str]:
     """The child's whole environment: paths inside its run folder, one thread per pool, nothing of the harness's."""
     home, tmp = run_dir / "home", run_dir / "tmp"
-    package_root = str(Path(__file__).resolve().parents[2])
+    package_root = str(Path(__file__).resolve().parents[3])
     paths = [package_root]
     if harness_pythonpath and os.environ.get("PYTHONPATH"):
         paths.append(os.environ["PYTHONPATH"])
@@ -344,7 +207,8 @@ def _preexec(limits: Limits):
     return apply
 
 
-def _tail(path: Path, n: int = 4000) -> str:
+def read_tail(path: Path, n: int = 4000) -> str:
+    """The last `n` bytes of a file as text ("" when it cannot be read)."""
     try:
         with open(path, "rb") as fh:
             fh.seek(0, os.SEEK_END)
@@ -392,7 +256,7 @@ class SandboxedProcess:
         """The end of what the child wrote to stderr (the capped log's own copy)."""
         if len(self.logs) > 1:
             return self.logs[1].tail()
-        return _tail(harness_dir(self.run_dir) / "stderr.log")
+        return read_tail(harness_dir(self.run_dir) / "stderr.log")
 
     def exit_reason(self, wait_s: float = 2.0) -> tuple[str, str]:
         """(status, reason) of a child that stopped answering: how it ended, as in `SandboxResult.status`."""
@@ -423,7 +287,7 @@ class SandboxedProcess:
         return "error", f"the agent's process died (exit code {rc}); its last output: {_last_line(stderr)}"
 
 
-def _isolation(kind: str, note: str, limits: Limits, uid: int | None) -> dict[str, Any]:
+def isolation_notes(kind: str, note: str, limits: Limits, uid: int | None) -> dict[str, Any]:
     """What the harness arranges for one child, in words (recorded in the submission's metadata)."""
     if kind == "bwrap":
         return {
@@ -519,7 +383,7 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
         theirs.close()
         for log in logs:
             log.started()
-    return SandboxedProcess(proc, ours, run_dir, limits, kind=kind, isolation=_isolation(kind, note, limits, uid),
+    return SandboxedProcess(proc, ours, run_dir, limits, kind=kind, isolation=isolation_notes(kind, note, limits, uid),
                             logs=logs, job_path=job_path)
 
 
@@ -543,32 +407,3 @@ def _last_line(text: str) -> str:
     return lines[-1][:300] if lines else "no message"
 
 
-# The child side ---------------------------------------------------------------------------------
-def child_main(job: dict[str, Any] | str) -> int:
-    """The child, once `sandbox_boot.prepare` ran: (landlock) die with the harness; apply Landlock; put the
-    agent's folders on sys.path; then serve the agent on the inherited socket.
-
-    A job is {"kind": "agent-host", "fd", "run_dir", "landlock", "parent_pid", "extra_paths", ...}
-    (`spawn_sandboxed`), or the path of its JSON file. Nothing of the agent's is imported before
-    the restriction is in place, and its folders are not on the path before then (they could
-    shadow the standard library).
-    """
-    if not isinstance(job, dict):
-        job = json.loads(Path(job).read_text(encoding="utf-8"))
-    sock = socket.socket(fileno=int(job["fd"]))
-    if job.get("parent_pid") is not None:  # bwrap's --die-with-parent does this in its sandbox
-        from ..execution.worker import die_with_parent
-
-        die_with_parent(int(job["parent_pid"]))
-    try:
-        if job.get("landlock", True):
-            enforcement = restrict_writes([job["run_dir"]])
-        else:
-            enforcement = {"landlock_abi": 0, "writes": "not restricted (disabled)"}
-    except OSError as exc:
-        enforcement = {"landlock_abi": 0, "writes": f"not restricted (Landlock failed: {exc})"}
-    sys.path[:0] = [p for p in job.get("extra_paths", []) if p not in sys.path]
-    from .agent_server import serve
-    from .channel import Channel
-
-    return serve(Channel(sock), enforcement)

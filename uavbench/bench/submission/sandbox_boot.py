@@ -3,7 +3,7 @@
 `spawn_sandboxed` starts `python -c BOOTSTRAP JOB.json`; this module then (bwrap, harness root)
 drops to the sandbox's own uid, caps the processes (RLIMIT_NPROC), makes the run folder's
 sub-folders, seeds the Numba cache, takes the run folder as cwd without putting it on sys.path,
-and only then imports uavbench (`sandbox.child_main`). Nothing before that can be the agent's.
+and only then imports uavbench (`child.child_main`). Nothing before that can be the agent's.
 """
 
 from __future__ import annotations
@@ -83,12 +83,12 @@ def prepare(job: dict[str, Any]) -> None:
 
 
 def main(job_path: str) -> int:
-    """Read the job, `prepare`, then serve the agent (`sandbox.child_main`)."""
+    """Read the job, `prepare`, then serve the agent (`child.child_main`)."""
     job = json.loads(Path(job_path).read_text(encoding="utf-8"))
     if job.get("kind") != "agent-host":
         print(f"unknown job kind {job.get('kind')!r}", file=sys.stderr)
         return 2
     prepare(job)
-    from uavbench.bench.submission.sandbox import child_main
+    from uavbench.bench.submission.child import child_main
 
     return child_main(job)

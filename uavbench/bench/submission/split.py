@@ -32,8 +32,9 @@ from ..protocol.job import Job, failure_record
 from ..protocol.phases import run_job
 from ..protocol.planning import baselines, test_indices
 from .remote import AgentError, AgentProcessLost, RemoteHost
-from .sandbox import (Limits, SandboxResult, _isolation, _tail, changed_paths, choose_sandbox, harness_dir, rlimits_of,
-                      snapshot, spawn_sandboxed)
+from .sandbox import (Limits, SandboxResult, choose_sandbox, harness_dir, isolation_notes, read_tail, rlimits_of,
+                      spawn_sandboxed)
+from .watch import changed_paths, snapshot
 from ..results.store import Store
 from ..protocol.tiers import get_tier
 
@@ -189,7 +190,7 @@ def run_split(agent_ref: str, tasks: Sequence[str], tier: str, *, run_dir: Path,
         info: dict[str, Any] | None = None
         broken: str | None = None
         early: AgentProcessLost | None = None
-        enforcement: dict[str, Any] = _isolation(kind, note, limits, None)
+        enforcement: dict[str, Any] = isolation_notes(kind, note, limits, None)
         try:
             first = connect()
             enforcement = {**first.enforcement, **first.child.isolation}
@@ -202,8 +203,8 @@ def run_split(agent_ref: str, tasks: Sequence[str], tier: str, *, run_dir: Path,
             after = snapshot(watch, exclude=[run_dir, harness_dir(run_dir)])
             result = SandboxResult("error", f"load: {exc.type_name}: {exc}", None, time.monotonic() - t0,
                                    {"error": error}, changed_paths(before, after),
-                                   enforcement, _tail(harness_dir(run_dir) / "stdout.log"),
-                                   _tail(harness_dir(run_dir) / "stderr.log"))
+                                   enforcement, read_tail(harness_dir(run_dir) / "stdout.log"),
+                                   read_tail(harness_dir(run_dir) / "stderr.log"))
             return SplitRun(result, [], error)
         except AgentProcessLost as lost:
             first, early, broken = None, lost, f"{lost.reason} while loading the agent"
@@ -223,8 +224,8 @@ def run_split(agent_ref: str, tasks: Sequence[str], tier: str, *, run_dir: Path,
                   "lost": [lost.reason for lost in executor.losses]}
         after = snapshot(watch, exclude=[run_dir, harness_dir(run_dir)])
         result = SandboxResult(status, reason, None, wall, output, changed_paths(before, after), enforcement,
-                               _tail(harness_dir(run_dir) / "stdout.log"),
-                                   _tail(harness_dir(run_dir) / "stderr.log"))
+                               read_tail(harness_dir(run_dir) / "stdout.log"),
+                                   read_tail(harness_dir(run_dir) / "stderr.log"))
         return SplitRun(result, [r.to_dict() for r in records], None)
     finally:
         db.close()

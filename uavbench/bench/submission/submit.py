@@ -95,7 +95,7 @@ class Submission:
 
 def _repo_relative(path: Path) -> str:
     path = path.resolve()
-    for base in (Path.cwd(), Path(__file__).resolve().parents[2]):
+    for base in (Path.cwd(), Path(__file__).resolve().parents[3]):
         try:
             return str(path.relative_to(base.resolve()))
         except ValueError:
