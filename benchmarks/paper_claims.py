@@ -69,7 +69,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
     if Path(args.store).is_dir():  # a leaderboard folder: its committed records
-        from uavbench.bench.report.leaderboard import load_records
+        from uavbench.bench.report.sources import load_records
         from uavbench.bench.results.records import RunRecord
 
         records = [RunRecord.from_dict(r) for r in load_records(args.store)

@@ -192,13 +192,10 @@ def _run(args: argparse.Namespace) -> int:
         tb = curves["tensorboard"]
         print(f"store: {args.store}   curves: {curves['csv']}"
               + (f"   tensorboard: {tb}" if tb else " (tensorboard is not installed: CSV only)"))
-    try:
-        from .bench import leaderboard
-    except ImportError:
-        leaderboard = None
-    render = getattr(leaderboard, "render_leaderboard", None) or getattr(leaderboard, "render", None)
-    if render is not None and records:
-        written = render(records, out_dir=out / "leaderboards")
+    if records:
+        from .bench.report.leaderboard import render_leaderboard
+
+        written = render_leaderboard(records, out_dir=out / "leaderboards")
         if written and not args.json:
             print(f"leaderboards: {out / 'leaderboards'} ({len(written)} files)")
     bad = [r for r in records if r.status != "ok"]
@@ -329,7 +326,7 @@ def _default_source(store: str | None, out: Path) -> Any:
 def _limits(args: argparse.Namespace) -> Any:
     """The sandbox limits `submit` was given, the tier's where an option is left out."""
     from .bench.submission.sandbox import Limits
-    from .bench.submission.submit import tier_limits
+    from .bench.submission.runs import tier_limits
 
     tier = tier_limits(args.tier)
     return Limits(memory_mb=args.memory_mb if args.memory_mb is not None else tier.memory_mb,
@@ -435,7 +432,7 @@ def _add_integrity_args(p: argparse.ArgumentParser, *, sandbox: bool = True) -> 
 
 
 def _verify(args: argparse.Namespace) -> int:
-    from .bench.submission.submit import verify
+    from .bench.submission.verify import verify
 
     res = verify(args.folder, rtol=args.rtol, rerun=not args.no_rerun, keep_run_dir=args.keep_run,
                  ledger=args.ledger, key=_key(args), sandbox=args.sandbox)
@@ -504,7 +501,8 @@ def add_leaderboard_command(subparsers: Any) -> None:
 
 
 def _plot(args: argparse.Namespace) -> int:
-    from .bench.report.leaderboard import build_boards, load_records, load_submission_records
+    from .bench.report.board import build_boards
+    from .bench.report.sources import load_records, load_submission_records
     from .bench.report.plots import plot_adaptation, plot_along_axis, plot_scores
     from .tasks.axis import family_axis
 

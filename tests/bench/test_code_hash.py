@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from uavbench.bench.protocol.code_hash import normalized_source, registered_source
-from uavbench.bench.report.leaderboard import newest_per_cell
+from uavbench.bench.report.sources import newest_per_cell
 from uavbench.bench.protocol.loading import load_agent
 
 

@@ -14,9 +14,11 @@ import pytest
 
 from uavbench.bench.report.html import selftest_verdict
 from uavbench.bench.results.integrity import Ledger, sign
-from uavbench.bench.report.leaderboard import PRIVILEGED_LABEL, build_boards, load_records, render_leaderboard
+from uavbench.bench.report.board import PRIVILEGED_LABEL, build_boards
+from uavbench.bench.report.leaderboard import render_leaderboard
+from uavbench.bench.report.sources import load_records
 from uavbench.bench.results.records import RunRecord
-from uavbench.bench.submission.submit import results_sha256
+from uavbench.bench.results.integrity import results_sha256
 from uavbench.cli import main
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

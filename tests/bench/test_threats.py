@@ -27,7 +27,10 @@ from uavbench.bench.submission.logcap import LOG_CAP_BYTES
 from uavbench.bench.execution.run import run_protocol
 from uavbench.bench.submission.sandbox import Limits
 from uavbench.bench.results.store import Store
-from uavbench.bench.submission.submit import results_sha256, submit, tier_limits, verify
+from uavbench.bench.results.integrity import results_sha256
+from uavbench.bench.submission.runs import tier_limits
+from uavbench.bench.submission.submit import submit
+from uavbench.bench.submission.verify import verify
 
 HOSTILE = Path(__file__).resolve().parent / "hostile_agents"
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "nearest_stale_agent.py"
@@ -284,7 +287,7 @@ def test_forged_scores_and_limits_are_not_believed(tmp_path):
 
 # What is published, without bwrap too ----------------------------------------------------------------
 def test_kept_run_files_are_regular_files_under_a_cap_never_links(tmp_path):
-    from uavbench.bench.submission.submit import copy_regular_files
+    from uavbench.bench.submission.sources import copy_regular_files
 
     secret = tmp_path / "secret.txt"
     secret.write_text("planted secret")

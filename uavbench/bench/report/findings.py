@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .leaderboard import Board
+    from .board import Board
 
 __all__ = ["section_finding"]
 

@@ -16,11 +16,12 @@ from __future__ import annotations
 import html
 import json
 import math
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .leaderboard import AgentRow, Board
-    from ..results.stats import Interval
+from ..results.stats import Interval
+from .board import PRIVILEGED_LABEL, AgentRow, Board, distinct_values, plural, stratum
+from .findings import section_finding
+from .markdown import reproduce_command, section_title
 
 __all__ = ["render_family_html", "render_index_html", "COLUMNS"]
 
@@ -172,8 +173,6 @@ def _plain(value: float | None, digits: int = 1, scale: float = 1.0, unit: str =
 
 
 def _cells(rank: int, row: "AgentRow", best: str | None) -> list[tuple[str, str, str]]:
-    from .leaderboard import PRIVILEGED_LABEL
-
     agent = _e(row.agent)
     if row.submission:
         agent += ' <span class="badge sub">submission</span>'
@@ -217,16 +216,14 @@ def _table(board: "Board") -> str:
 
 
 def _section(board: "Board", plots: Sequence[str]) -> str:
-    from .leaderboard import _count, _distinct, _stratum, reproduce_command, section_title
-
     recs = board.records
     meta = [
-        ("test tasks", ", ".join(_distinct(recs, "task_id"))
-         + f" ({_count(len({_stratum(r) for r in recs}), 'test task')})"),
-        ("seeds", ", ".join(_distinct(recs, "seed"))),
-        ("test-manifest hash", ", ".join(_distinct(recs, "manifest_hash")) or "—"),
-        ("versions", ", ".join(_distinct(recs, "versions")) or "—"),
-        ("git commit", ", ".join(_distinct(recs, "git_commit")) or "—"),
+        ("test tasks", ", ".join(distinct_values(recs, "task_id"))
+         + f" ({plural(len({stratum(r) for r in recs}), 'test task')})"),
+        ("seeds", ", ".join(distinct_values(recs, "seed"))),
+        ("test-manifest hash", ", ".join(distinct_values(recs, "manifest_hash")) or "—"),
+        ("versions", ", ".join(distinct_values(recs, "versions")) or "—"),
+        ("git commit", ", ".join(distinct_values(recs, "git_commit")) or "—"),
     ]
     parts = [f"<section><h2>{_e(section_title(board, markdown=False))}</h2>", _table(board),
              '<ul class="meta">' + "".join(f"<li><b>{_e(k)}</b>: <code>{_e(v)}</code></li>" for k, v in meta) + "</ul>"]
@@ -265,9 +262,6 @@ def render_family_html(family: str, boards: Sequence["Board"], plots: Mapping[st
 
 def render_index_html(boards: Mapping[str, Sequence["Board"]]) -> str:
     """The HTML text of `leaderboards/index.html`: one row per family and section."""
-    from .findings import section_finding
-    from .leaderboard import section_title
-
     head = "".join(f'<th data-key="{k}" data-type="{t}" class="{t}">{_e(n)}</th>' for k, n, t in (
         ("family", "family", "text"), ("section", "section", "text"), ("agent", "best agent", "text"),
         ("mean_J", "its mean J", "num"), ("runs", "agents", "num"), ("finding", "finding", "text")))

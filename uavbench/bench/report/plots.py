@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .leaderboard import AgentRow, Board
+    from .board import AgentRow, Board
 
 __all__ = ["plot_scores", "plot_adaptation", "plot_along_axis", "plot_aoi_vs_n", "plot_board", "render_episode", "EpisodeRender"]
 

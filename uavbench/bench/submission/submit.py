@@ -162,7 +162,7 @@ def submit(
     limits = limits or tier_limits(tier_obj.name)
     run_timeout_s = float(run_timeout_s if run_timeout_s is not None else limits.timeout_s)
     out = Path(out_dir)
-    from ..report.leaderboard import SUBMISSIONS_DIR
+    from ..report.sources import SUBMISSIONS_DIR
 
     folder = out / SUBMISSIONS_DIR / name
     if (folder / "metadata.json").exists() and not force:
