@@ -19,7 +19,7 @@ from uavbench.bench.protocol.scores import score
 from uavbench.bench.protocol.config import config_hash
 from uavbench.bench.results.records import METRIC_KEYS
 from uavbench.bench.results.stats import mean_of_strata, poi_interval, stratified_bootstrap_ci
-from uavbench.core.dynamics import BatchedSim
+from uavbench.core.dynamics import set_step_hook
 from uavbench.tasks import make_task
 
 AGENTS = Path(__file__).parent / "engine_agents" / "bad_agents.py"
@@ -168,7 +168,7 @@ def test_metering_counts_ready_decisions_and_stops_at_the_budget():
         with pytest.raises(BudgetExceeded, match="would exceed the budget"):
             venv.step(np.zeros(4, dtype=np.int64))
         assert meter.used == 20 and venv.unwrapped.sim.steps[0] == 5  # the refused step never happened
-    assert BatchedSim.step.__name__ == "step"  # the hook is gone after the phase
+    assert set_step_hook(None) is None  # the hook is gone after the phase
     meter.close()
     with pytest.raises(BudgetExceeded, match="after the phase ended"):
         venv.reset()

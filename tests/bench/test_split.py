@@ -124,7 +124,7 @@ def test_actions_are_checked_like_the_simulator_checks_them():
     task = make_task(TASK, "test", 0)
     sim = BatchedSim([task.after] * 2, task.params)
     sim.reset()
-    assert checked_actions(np.array([[3], [0]], dtype=np.int32), sim).dtype == np.int64
+    sim.step(checked_actions(np.array([[3], [0]], dtype=np.int32), (2, 1)))
     for bad, err, text in [
         (Opaque("object", (2, 1)), TypeError, "got dtype object"),
         (Opaque("<U1", (3,)), ValueError, r"got \(3,\)"),
@@ -134,4 +134,4 @@ def test_actions_are_checked_like_the_simulator_checks_them():
         (None, ValueError, "sent no actions"),
     ]:
         with pytest.raises(err, match=text):
-            checked_actions(bad, sim)
+            sim.step(checked_actions(bad, (2, 1)))  # the harness's check, then the simulator's

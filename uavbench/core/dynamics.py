@@ -9,7 +9,7 @@ integrating the average and maximum AoI exactly over the elapsed time (`kernel.s
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -19,7 +19,19 @@ from . import kernel as K
 from .layout import Layout, compile_layout
 from .params import SystemParams
 
-__all__ = ["BatchedSim", "StepResult"]
+__all__ = ["BatchedSim", "StepResult", "StepHook", "set_step_hook"]
+
+#: Called before every `BatchedSim.step` of the process with the decisions it takes (the ready UAVs over
+#: all copies); may raise to refuse the step. The harness's step meter is one (bench/protocol/budget.py).
+StepHook = Callable[[int], None]
+_step_hook: StepHook | None = None
+
+
+def set_step_hook(hook: StepHook | None) -> StepHook | None:
+    """Install `hook` (None: none) for every simulator of this process; returns the one it replaces."""
+    global _step_hook
+    previous, _step_hook = _step_hook, hook
+    return previous
 
 
 @dataclass
@@ -216,6 +228,8 @@ class BatchedSim:
 
     def step(self, actions: ArrayLike, *, validate: bool = True) -> StepResult:
         """Apply the actions (B, K) of ready UAVs and advance every copy to its next epoch."""
+        if _step_hook is not None:
+            _step_hook(int(np.count_nonzero(self.ready)))
         if validate:
             if self.needs_reset.any():
                 self._refuse()

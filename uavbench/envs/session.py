@@ -12,7 +12,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core import kernel as K
 from ..core.dynamics import BatchedSim
 from ..core.observe import make_observer
 from .config import Scenario
@@ -126,11 +125,10 @@ class SimSession:
         self._actions[0] = actions
         sim = self.sim
         result = sim.step(self._actions, validate=False)
-        state = sim._env_f[0].tolist()
-        t = state[K.ENV_T]
+        t = sim.t.item(0)
         # One snapshot per step, as Python scalars, shared by every agent's info.
-        self._shared = {"t": t, "dt": state[K.ENV_DT], "avg_aoi": t - state[K.ENV_SUM_GEN] / sim.n_sensors,
-                        "max_aoi": t - state[K.ENV_MIN_GEN]}
+        self._shared = {"t": t, "dt": sim.dt.item(0), "avg_aoi": t - sim.sum_gen_time.item(0) / sim.n_sensors,
+                        "max_aoi": t - sim.min_gen_time.item(0)}
         self._done = bool(sim.terminated[0])
         self.last_dt = self._shared["dt"]
         self.last_reward = result.reward[0].tolist()

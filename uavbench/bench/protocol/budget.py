@@ -4,7 +4,8 @@ An env step is one decision of one UAV of one copy: a simulator step costs the n
 ready UAVs over all its copies (B for a vector env of B single-UAV copies, 1 for `AoIEnv`).
 
 Counting happens where every face steps the simulator, `BatchedSim.step`: while a phase runs
-under `metering(meter)`, each call is charged to the meter *before* the simulator moves, so
+under `metering(meter)`, the meter is the simulator's step hook (`core.dynamics.set_step_hook`)
+and each call is charged to it *before* the simulator moves, so
 a step that would exceed the allowance raises `BudgetExceeded` and never happens. That also
 counts simulators an agent builds itself from the tasks' layouts (e.g. its own vector env).
 The envs the harness hands out (`EnvFactory`, `adaptation_env`) are thin wrappers that add
@@ -28,7 +29,7 @@ import numpy as np
 from gymnasium.vector import VectorWrapper
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
-from ...core.dynamics import BatchedSim
+from ...core.dynamics import set_step_hook
 from ...envs.parallel import AoIParallelEnv
 from ...envs.single import AoIEnv
 from ...envs.vector import AoIVectorEnv
@@ -119,32 +120,23 @@ class StepMeter:
 
 # --------------------------------------------------------------------------------- the sim hook
 _ACTIVE: StepMeter | None = None
-_ORIGINAL_STEP = BatchedSim.step
 _HOOK_LOCK = threading.Lock()
-
-
-def _metered_step(self: BatchedSim, actions: Any, *, validate: bool = True):
-    meter = _ACTIVE
-    if meter is not None:
-        meter.charge(int(np.count_nonzero(self.ready)))
-    return _ORIGINAL_STEP(self, actions, validate=validate)
 
 
 @contextmanager
 def metering(meter: StepMeter) -> Iterator[StepMeter]:
-    """Charge every `BatchedSim.step` of this process to `meter` while the block runs."""
+    """Charge every `BatchedSim.step` of this process to `meter` while the block runs (nested: the innermost)."""
     global _ACTIVE
     with _HOOK_LOCK:
         previous = _ACTIVE
         _ACTIVE = meter
-        BatchedSim.step = _metered_step  # type: ignore[method-assign]
+        previous_hook = set_step_hook(meter.charge)
     try:
         yield meter
     finally:
         with _HOOK_LOCK:
             _ACTIVE = previous
-            if previous is None:
-                BatchedSim.step = _ORIGINAL_STEP  # type: ignore[method-assign]
+            set_step_hook(previous_hook)
 
 
 # --------------------------------------------------------------------------------- wrappers

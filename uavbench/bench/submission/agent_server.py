@@ -150,9 +150,8 @@ class _Server:
         self.mirror = MirrorSim(int(h["n_envs"]), int(h["n_uavs"]), layouts, params)
         self.mirror.update(a)
         self.obs = None
-        self.context = AgentContext(n_envs=self.mirror.n_envs, n_uavs=self.mirror.n_uavs, obs_mode=str(h["obs_mode"]),
-                                    rng=np.random.default_rng(h["seed"]), task_id=h.get("task_id"),
-                                    _sim=self.mirror, _privileged=privileged)  # type: ignore[arg-type]
+        self.context = AgentContext.from_sim(self.mirror, privileged=privileged,  # type: ignore[arg-type]
+                                             obs_mode=str(h["obs_mode"]), seed=h["seed"], task_id=h.get("task_id"))
         assert self.host.agent is not None, "fork first"
         self.host.agent.reset(self.context)
         return {}, None

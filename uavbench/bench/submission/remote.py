@@ -20,7 +20,6 @@ from numpy.typing import NDArray
 
 from ...agents.base import Agent, AgentContext
 from ...agents.evaluate import EvalResult, evaluate
-from ...core.dynamics import BatchedSim
 from ..protocol.budget import BudgetExceeded
 from .channel import Channel, ChannelClosed, ChannelError, ChannelTimeout, Opaque
 from ..protocol.host import AgentHost, Failure, Progress
@@ -69,16 +68,17 @@ def _count(value: Any) -> int:
     return value
 
 
-def checked_actions(actions: np.ndarray | Opaque | None, sim: BatchedSim) -> NDArray[np.int64]:
-    """The actions an agent's process sent, checked here as the simulator checks them: (B, K), integers, 0..3."""
-    want = (sim.n_envs, sim.n_uavs)
+def checked_actions(actions: np.ndarray | Opaque | None, shape: tuple[int, int]) -> NDArray[Any]:
+    """The actions an agent's process sent, as an array of shape (B, K) = `shape`: what the channel cannot
+    carry (no actions, an array of a type it does not decode) is refused here; the simulator's own check
+    (`BatchedSim.step`, with validate=True as `evaluate` steps it) refuses the rest: dtype, NaN, range."""
     if actions is None:
         raise ValueError("the agent's process sent no actions")
+    if actions.shape != shape:
+        raise ValueError(f"actions must have shape (B, K) = {shape}, got {actions.shape}")
     if isinstance(actions, Opaque):
-        if actions.shape != want:
-            raise ValueError(f"actions must have shape (B, K) = {want}, got {actions.shape}")
         raise TypeError(f"actions must be integers in 0..3 (an integer array), got dtype {actions.dtype}")
-    return sim.validate_actions(actions)
+    return actions
 
 
 class RemoteHost(AgentHost):
@@ -268,24 +268,18 @@ class RemoteAgent(Agent):
         self.obs_mode = obs_mode
         self.privileged = host.privileged  # type: ignore[misc]
 
-    def _state(self, sim: BatchedSim) -> dict[str, np.ndarray]:
-        state = {"ready": sim.ready}
+    def _state(self, context: AgentContext) -> dict[str, np.ndarray]:
+        state = {"ready": context.ready}
         if self.privileged:
-            state.update(t=sim.t, uav_cell=sim.uav_cell, gen_time=sim.gen_time[:, : sim.n_sensors])
+            world = context.world
+            state.update(t=world.t, uav_cell=world.uav_cell, gen_time=world.gen_time)
         return state
 
-    @staticmethod
-    def _sim(context: AgentContext) -> BatchedSim:
-        assert context._sim is not None, "a remote agent is evaluated on a simulator"
-        return context._sim
-
     def reset(self, context: AgentContext) -> None:
-        sim = self._sim(context)
-        self._host.call("reset", self._state(sim), n_envs=sim.n_envs, n_uavs=sim.n_uavs, obs_mode=context.obs_mode,
-                        seed=self._seed, task_id=context.task_id, split="test", index=self._index, phase="after",
-                        privileged=self.privileged)
+        self._host.call("reset", self._state(context), n_envs=context.n_envs, n_uavs=context.n_uavs,
+                        obs_mode=context.obs_mode, seed=self._seed, task_id=context.task_id, split="test",
+                        index=self._index, phase="after", privileged=self.privileged)
 
     def act(self, obs: NDArray[np.float32], context: AgentContext) -> NDArray[np.int64]:
-        sim = self._sim(context)
-        _, arrays = self._host.call("act", {"obs": obs, **self._state(sim)})
-        return checked_actions(arrays.get("actions"), sim)
+        _, arrays = self._host.call("act", {"obs": obs, **self._state(context)})
+        return checked_actions(arrays.get("actions"), (context.n_envs, context.n_uavs))
