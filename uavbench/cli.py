@@ -164,7 +164,7 @@ def _run(args: argparse.Namespace) -> int:
                            progress=not args.no_progress, indices=args.indices, address=args.address,
                            retry_failed=args.retry_failed)
     out = args.out if args.out is not None else Path(args.store).parent
-    rows = summarize(records)
+    rows = summarize(records, references=list_agents())
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps([r.to_dict() for r in rows], indent=1, allow_nan=False) + "\n")
     curves = write_curves(records, out)
@@ -547,7 +547,7 @@ def add_plot_command(subparsers: Any) -> None:
 
 
 def _render(args: argparse.Namespace) -> int:
-    from .bench.report.plots import render_episode
+    from .bench.report.replay import render_episode
 
     res = render_episode(args.agent, args.task, args.out, split=args.split, index=args.index, phase=args.phase,
                          seed=args.seed, fps=args.fps, max_frames=args.max_frames, mp4=False if args.no_mp4 else None)

@@ -12,9 +12,8 @@ recorded, then reset and stepped on unused until the last copy is done.
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -124,6 +123,7 @@ def evaluate(
     params: SystemParams | None = None,
     n_uavs: int | None = None,
     bound: bool = True,
+    observe: Callable[[BatchedSim], None] | None = None,
 ) -> EvalResult:
     """Run `agent` for `episodes` episodes on one task and return the episode metrics.
 
@@ -131,6 +131,8 @@ def evaluate(
     disaster) or a raw (N, 2) array of sensor positions in metres (with `params`, default
     Table I, and `n_uavs`, default 1). `agent` is an `Agent` or a registered name.
     The agent's randomness is `np.random.default_rng(seed)`, handed to it in the context.
+    `observe(sim)`, when given, is called with the simulator after the reset and after every step
+    (e.g. to draw frames, `uavbench.bench.report.replay`); it must not change the simulator.
     """
     if isinstance(agent, str):
         agent = make_agent(agent)
@@ -144,6 +146,8 @@ def evaluate(
     context = AgentContext.from_sim(sim, privileged=agent.privileged, obs_mode=agent.obs_mode, seed=seed,
                                     task_id=task_id)
     sim.reset()
+    if observe is not None:
+        observe(sim)
     agent.reset(context)
 
     e = sim.n_envs
@@ -152,10 +156,12 @@ def evaluate(
     oob = np.zeros(e, dtype=np.int64)
     epochs = np.zeros(e, dtype=np.int64)
     done = np.zeros(e, dtype=bool)
-    max_steps = k * (math.ceil(params.horizon_s / params.move_time_s) + 1) + 10
+    max_steps = k * params.max_decisions + 10
     for _ in range(max_steps):
         actions = agent.act(observer(), context)
         result = sim.step(actions)
+        if observe is not None:
+            observe(sim)
         new = result.terminated & ~done
         if new.any():
             stats["J"][new] = sim.objective[new]

@@ -10,6 +10,7 @@ from collections import defaultdict
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Mapping, Sequence
 
+from ...agents import list_agents
 from ..protocol.tiers import TIERS
 from ..results import stats
 from ..results.records import RunRecord
@@ -123,7 +124,7 @@ def _rows(records: Sequence[Mapping[str, Any]], seed: int) -> tuple[list[AgentRo
     recs = [_for_stats(r) for r in records]
     if not recs:
         return [], None
-    summary = [row for row in stats.summarize(recs, seed=seed) if row.group != "overall"]
+    summary = [row for row in stats.summarize(recs, references=list_agents(), seed=seed) if row.group != "overall"]
     by_ref: dict[str, list[RunRecord]] = defaultdict(list)
     for rec in recs:
         by_ref[rec.agent_ref].append(rec)

@@ -1,10 +1,12 @@
-"""The leaderboard's pictures (matplotlib, headless) and the replay of one episode as a GIF.
+"""The leaderboard's pictures (matplotlib, headless), drawn from a board's records.
 
     plot_scores(board, path)        mean and IQM J with 95 % CIs, and the normalized score, per agent
     plot_adaptation(board, path)    J against adaptation steps: mean over runs and a +-1 s.d. band
     plot_along_axis(board, path)    J and AoI against the family's axis (N, grid side, K, disaster severity)
-    plot_board(board, folder)       the three above (the last for families of several variants)
-    render_episode(agent, task_id, out_dir, ...)   one episode: GIF (+ MP4 with ffmpeg) and PNG
+    plot_profile(board, path)       performance profiles: the fraction of runs with J below tau (profiles.py)
+    plot_board(board, folder)       all of the above (the axis plot for families of several variants)
+
+The replay of one episode as a GIF is replay.py.
 
 Figures are built on `matplotlib.figure.Figure` with the Agg canvas, so nothing here touches
 pyplot's global state or needs a display.
@@ -13,8 +15,6 @@ pyplot's global state or needs a display.
 from __future__ import annotations
 
 import math
-import re
-import shutil
 from collections import defaultdict
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping, Sequence
@@ -24,7 +24,7 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover
     from .board import AgentRow, Board
 
-__all__ = ["plot_scores", "plot_adaptation", "plot_along_axis", "plot_aoi_vs_n", "plot_board", "render_episode", "EpisodeRender"]
+__all__ = ["plot_scores", "plot_adaptation", "plot_along_axis", "plot_board"]
 
 _SUBMISSION_COLOUR = "tab:orange"
 _REFERENCE_COLOUR = "tab:blue"
@@ -251,11 +251,6 @@ def plot_along_axis(board: "Board", path: str | Path, axis: Any = None) -> Path:
     return _save(fig, Path(path))
 
 
-def plot_aoi_vs_n(board: "Board", path: str | Path) -> Path:
-    """The density family's picture (the paper's Fig. 3): `plot_along_axis` on its axis, N."""
-    return plot_along_axis(board, path)
-
-
 def plot_board(board: "Board", folder: str | Path) -> list[Path]:
     """Every plot of one leaderboard section into `folder` (the axis plot for families with several
     variants: `along_<tier>.png`); returns the files written."""
@@ -265,113 +260,3 @@ def plot_board(board: "Board", folder: str | Path) -> list[Path]:
     if _axis_of(board) is not None:
         paths.append(plot_along_axis(board, folder / f"along_{board.slug}.png"))
     return paths
-
-
-# One episode, animated -----------------------------------------------------------------------
-class EpisodeRender:
-    """The files and scores of one rendered episode."""
-
-    def __init__(self, gif: Path, png: Path, mp4: Path | None, stats: dict[str, Any]) -> None:
-        self.gif, self.png, self.mp4, self.stats = gif, png, mp4, stats
-
-    def __repr__(self) -> str:
-        return f"EpisodeRender(gif={str(self.gif)!r}, png={str(self.png)!r}, mp4={self.mp4 and str(self.mp4)!r})"
-
-
-def render_episode(
-    agent: Any,
-    task_id: str,
-    out_dir: str | Path,
-    *,
-    split: str = "test",
-    index: int = 0,
-    phase: str = "after",
-    seed: int = 0,
-    fps: int = 10,
-    max_frames: int = 100,
-    mp4: bool | None = None,
-    dpi: int = 80,
-) -> EpisodeRender:
-    """Run one episode of `agent` (an `Agent` or an agent reference) on a task; write a GIF and a PNG.
-
-    The GIF (matplotlib's Pillow writer) shows the sensors coloured by AoI and the UAVs with
-    their recent trail, one frame every few decisions (at most `max_frames` frames); the PNG
-    shows the whole trajectory at the end. An MP4 is written too when `mp4` is true, or when
-    it is None and `ffmpeg` is on the PATH. The agent acts exactly as in an evaluation (the
-    agent's rng is seeded with the protocol's evaluation seed of `seed`); it is not pre-trained
-    or adapted here.
-    """
-    import matplotlib.animation as animation
-
-    from ...agents.base import Agent, AgentContext
-    from ...core.dynamics import BatchedSim
-    from ...core.observe import make_observer
-    from ...envs.render import FrameRenderer, TrajectoryRecorder, draw_frame, save_trajectory_png
-    from ...tasks import make_task
-    from ..protocol.loading import load_agent
-    from ..results.records import eval_seed
-
-    if not isinstance(agent, Agent):
-        agent = load_agent(str(agent)).make(seed=seed)
-    name = getattr(agent, "name", "") or type(agent).__name__
-    task = make_task(task_id, split=split, index=index)
-    sim = BatchedSim([task.layout(phase)], task.params, n_uavs=task.n_uavs)
-    observer = make_observer(sim, agent.obs_mode)
-    context = AgentContext(n_envs=1, n_uavs=task.n_uavs, obs_mode=agent.obs_mode,
-                           rng=np.random.default_rng(eval_seed(seed)), task_id=task.task_id,
-                           _sim=sim, _privileged=bool(agent.privileged))
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    stem = f"{_safe(name)}_{_safe(task.task_id)}_{split}{index}"
-    gif, png = out / f"{stem}.gif", out / f"{stem}.png"
-    want_mp4 = (shutil.which("ffmpeg") is not None) if mp4 is None else bool(mp4)
-    mp4_path = out / f"{stem}.mp4" if want_mp4 else None
-    expected = task.n_uavs * (math.ceil(task.params.horizon_s / task.params.move_time_s) + 1)
-    every = max(1, math.ceil(expected / max(1, max_frames)))
-    title = f"{name}, {task.task_id.removeprefix('uavbench/')} {split}[{index}]"
-
-    sim.reset()
-    agent.reset(context)
-    trail = TrajectoryRecorder(task.n_uavs, trail_length=40)
-    whole = TrajectoryRecorder(task.n_uavs, trail_length=None)
-    trail.clear(sim)
-    whole.clear(sim)
-    renderer = FrameRenderer()
-    writers = [(animation.PillowWriter(fps=fps), gif)]
-    if mp4_path is not None:
-        writers.append((animation.FFMpegWriter(fps=fps), mp4_path))
-    try:
-        from contextlib import ExitStack
-
-        with ExitStack() as stack:
-            for writer, path in writers:
-                stack.enter_context(writer.saving(renderer.fig, str(path), dpi))
-
-            def frame() -> None:
-                draw_frame(renderer.ax, sim, trail.trails, title=title)
-                for writer, _ in writers:
-                    writer.grab_frame()
-
-            frame()
-            for step in range(1, expected + 11):
-                result = sim.step(agent.act(observer(), context))
-                trail.record(sim)
-                whole.record(sim)
-                if result.terminated[0]:
-                    frame()
-                    break
-                if step % every == 0:
-                    frame()
-            else:
-                raise RuntimeError(f"the episode did not end within {expected + 10} steps: please report this bug")
-    finally:
-        renderer.close()
-    from ...envs.session import episode_stats
-
-    stats = dict(episode_stats(sim))
-    save_trajectory_png(str(png), sim, whole.trails, title=f"{title}, J = {float(sim.objective[0]):.0f}")
-    return EpisodeRender(gif, png, mp4_path, stats)
-
-
-def _safe(text: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.\-]+", "-", text).strip("-")

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Collection, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -165,13 +165,12 @@ def poi_interval(x_strata: Sequence[ArrayLike], y_strata: Sequence[ArrayLike], *
 
 
 # ------------------------------------------------------------------------------------ leaderboard rows
-def is_reference(agent_ref: str) -> bool:
-    """True for a registered reference (a plain name in uavbench's agent registry)."""
+def is_reference(agent_ref: str, references: Collection[str] | None = None) -> bool:
+    """Whether `agent_ref` is a reference agent: one of `references` (e.g. `uavbench.agents.list_agents()`),
+    or, without them, a plain name (not a file or module reference, "path.py:Class" / "module:Class")."""
     if ":" in agent_ref:
         return False
-    from ...agents import list_agents
-
-    return agent_ref in list_agents()
+    return True if references is None else agent_ref in references
 
 
 @dataclass
@@ -215,7 +214,8 @@ def _strata_of(records: Sequence[RunRecord], metric: str) -> dict[tuple[str, int
     return out
 
 
-def _group_rows(group: str, records: Sequence[RunRecord], *, reps: int, seed: int, raw_j: bool) -> list[SummaryRow]:
+def _group_rows(group: str, records: Sequence[RunRecord], *, reps: int, seed: int, raw_j: bool,
+                references: Collection[str] | None) -> list[SummaryRow]:
     by_agent: dict[str, list[RunRecord]] = {}
     for rec in records:
         by_agent.setdefault(rec.agent_ref, []).append(rec)
@@ -230,7 +230,7 @@ def _group_rows(group: str, records: Sequence[RunRecord], *, reps: int, seed: in
 
     j_strata = {ref: _strata_of(recs, "J") for ref, recs in by_agent.items()}
     norm = {ref: interval(_strata_of(recs, "normalized"), "mean") for ref, recs in by_agent.items()}
-    refs = [ref for ref in by_agent if is_reference(ref) and j_strata[ref]]
+    refs = [ref for ref in by_agent if is_reference(ref, references) and j_strata[ref]]
 
     def rank_key(ref: str) -> float:
         n = norm[ref]
@@ -264,9 +264,12 @@ def _group_rows(group: str, records: Sequence[RunRecord], *, reps: int, seed: in
     return rows
 
 
-def summarize(records: Sequence[RunRecord], *, reps: int = 2000, seed: int = 0) -> list[SummaryRow]:
+def summarize(records: Sequence[RunRecord], *, references: Collection[str] | None = None, reps: int = 2000,
+              seed: int = 0) -> list[SummaryRow]:
     """Leaderboard rows: for each family (ranked by mean J) and "overall" (ranked by normalized score).
 
+    `references`: the agent refs P(improvement) may compare against (the best of them by normalized
+    score; `is_reference`), e.g. `uavbench.agents.list_agents()`; None: every plain name.
     Only ok runs enter the aggregates; failed runs and violations are counted in every row.
     Raw J (and its IQM, zero-shot J, AUC) is left out of "overall" when it spans several
     families, whose J scales differ; the gap and the normalized score are scale-free.
@@ -276,9 +279,9 @@ def summarize(records: Sequence[RunRecord], *, reps: int = 2000, seed: int = 0) 
         by_family.setdefault(rec.family, []).append(rec)
     rows: list[SummaryRow] = []
     for family in sorted(by_family):
-        rows.extend(_group_rows(family, by_family[family], reps=reps, seed=seed, raw_j=True))
+        rows.extend(_group_rows(family, by_family[family], reps=reps, seed=seed, raw_j=True, references=references))
     if len(by_family) > 1:
-        overall = _group_rows("overall", list(records), reps=reps, seed=seed, raw_j=False)
+        overall = _group_rows("overall", list(records), reps=reps, seed=seed, raw_j=False, references=references)
         overall.sort(key=lambda r: -(r.normalized.value if r.normalized is not None else -math.inf))
         rows.extend(overall)
     return rows
