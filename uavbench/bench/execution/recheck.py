@@ -18,7 +18,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-__all__ = ["RecheckResult", "select_records", "recheck_records", "LEARNED_RTOL"]
+from ..protocol.loading import load_agent
+from ..protocol.planning import plan_cells
+from ..protocol.tiers import get_tier
+from .run import run_protocol
+
+__all__ = ["RecheckResult", "select_records", "recheck_records", "recheck", "LEARNED_RTOL"]
 
 #: Default relative tolerance on the metrics of a learned agent's re-run (docs/protocol.md).
 LEARNED_RTOL = 0.05
@@ -123,11 +128,6 @@ def _compare(record: dict[str, Any], rerun: dict[str, Any], rtol: float) -> list
 def recheck_records(records: Sequence[dict[str, Any]], *, rtol_learned: float = LEARNED_RTOL, workers: int = 1,
                     store: str | Path | None = None, progress: bool = False) -> list[RecheckResult]:
     """Re-run every record through the harness into a scratch store (or `store`) and compare (module doc)."""
-    from ..protocol.loading import load_agent
-    from .run import run_protocol
-    from ..protocol.planning import plan_cells
-    from ..protocol.tiers import get_tier
-
     results = []
     with tempfile.TemporaryDirectory(prefix="uavbench-recheck-") as scratch:
         db_path = Path(store) if store is not None else Path(scratch) / "recheck.sqlite"
@@ -150,3 +150,23 @@ def recheck_records(records: Sequence[dict[str, Any]], *, rtol_learned: float = 
             problems = ["no record came back from the re-run"] if rerun is None else _compare(record, rerun, rtol)
             results.append(RecheckResult(record, rerun, learned, same, rtol, problems))
     return results
+
+
+def recheck(paths: Sequence[str | Path], *, agents: Sequence[str] | None = None, per_agent: int = 1,
+            tier: str | None = None, rtol_learned: float = LEARNED_RTOL, workers: int = 1, progress: bool = False,
+            on_start: Any = None) -> list[RecheckResult]:
+    """`uavbench recheck`: select the finished records under `paths` (`select_records`) and re-run them
+    (`recheck_records`); `on_start(n)` is called before the re-runs. A ValueError for a bad tolerance
+    or an empty selection."""
+    if not 0 <= rtol_learned < 1:
+        raise ValueError(f"--rtol must be in [0, 1), got {rtol_learned}")
+    try:
+        records = select_records(paths, agents=agents, per_agent=per_agent, tier=tier)
+    except FileNotFoundError as exc:
+        raise ValueError(str(exc)) from None
+    if not records:
+        raise ValueError(f"no finished records to re-check under {', '.join(map(str, paths))}"
+                         + (f" for {', '.join(agents)}" if agents else ""))
+    if on_start is not None:
+        on_start(len(records))
+    return recheck_records(records, rtol_learned=rtol_learned, workers=workers, progress=progress)

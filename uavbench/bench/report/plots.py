@@ -24,7 +24,7 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover
     from .board import AgentRow, Board
 
-__all__ = ["plot_scores", "plot_adaptation", "plot_along_axis", "plot_board"]
+__all__ = ["plot_scores", "plot_adaptation", "plot_along_axis", "plot_board", "plot_boards", "PLOT_KINDS"]
 
 _SUBMISSION_COLOUR = "tab:orange"
 _REFERENCE_COLOUR = "tab:blue"
@@ -260,3 +260,23 @@ def plot_board(board: "Board", folder: str | Path) -> list[Path]:
     if _axis_of(board) is not None:
         paths.append(plot_along_axis(board, folder / f"along_{board.slug}.png"))
     return paths
+
+
+#: The plots `plot_boards` draws, by name ("along": only for families with an axis).
+PLOT_KINDS: dict[str, Any] = {"scores": plot_scores, "adaptation": plot_adaptation, "along": plot_along_axis}
+
+
+def plot_boards(boards: Mapping[str, Sequence["Board"]], out: str | Path,
+                kinds: Sequence[str] = tuple(PLOT_KINDS)) -> tuple[list[Path], list[str]]:
+    """The plots `kinds` of every board into `out/<family>/<kind>_<tier>.png`; returns (files written, notes
+    on the plots skipped: "along" for a family of a single variant)."""
+    paths: list[Path] = []
+    notes: list[str] = []
+    for family, sections in boards.items():
+        for board in sections:
+            for kind in kinds:
+                if kind == "along" and _axis_of(board) is None:
+                    notes.append(f"{family}: a single variant, no axis to plot along")
+                    continue
+                paths.append(PLOT_KINDS[kind](board, Path(out) / family / f"{kind}_{board.slug}.png"))
+    return paths, notes

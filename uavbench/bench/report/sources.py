@@ -7,10 +7,10 @@ import json
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
-from ..results.integrity import Ledger, Standing, standing
+from ..results.integrity import DEFAULT_LEDGER, Ledger, Standing, load_key, standing
 from ..results.store import Store
 
-__all__ = ["SUBMISSIONS_DIR", "as_record_dict", "load_records", "submission_standings", "load_submission_records", "newest_per_cell"]
+__all__ = ["default_source", "vouched_submission_records", "SUBMISSIONS_DIR", "as_record_dict", "load_records", "submission_standings", "load_submission_records", "newest_per_cell"]
 
 SUBMISSIONS_DIR = "submissions"
 
@@ -138,3 +138,18 @@ def newest_per_cell(records: Sequence[dict[str, Any]]) -> tuple[list[dict[str, A
             newest[key] = rec
     kept_ids = {id(r) for r in newest.values()}
     return [r for r in records if id(r) in kept_ids], [r for r in records if id(r) not in kept_ids]
+
+
+def default_source(store: str | None, out: str | Path) -> str | Path:
+    """The records to render: `store` if given, else runs/results.sqlite if it exists, else `out`'s own records."""
+    if store:
+        return store
+    default = Path("runs") / "results.sqlite"
+    return str(default) if default.exists() else out
+
+
+def vouched_submission_records(submissions_dir: str | Path) -> list[dict[str, Any]]:
+    """The records of the submissions under `submissions_dir` that the harness's ledger (where it exists) or
+    the maintainer's key vouches for."""
+    return load_submission_records(submissions_dir, key=load_key(),
+                                   ledger=DEFAULT_LEDGER if DEFAULT_LEDGER.exists() else None)

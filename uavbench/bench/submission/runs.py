@@ -9,13 +9,22 @@ from ..protocol.tiers import get_tier
 from .sandbox import Limits, SandboxResult
 from .split import run_split
 
-__all__ = ["tier_limits", "run_sandboxed"]
+__all__ = ["tier_limits", "limits_for", "run_sandboxed"]
 
 
 def tier_limits(tier: str) -> Limits:
     """The sandbox limits of a tier: what `submit` uses by default and `verify` always re-runs under."""
     t = get_tier(tier)
     return Limits(memory_mb=t.memory_mb, timeout_s=t.timeout_s)
+
+
+def limits_for(tier: str, *, memory_mb: int | None = None, timeout_s: float | None = None, cpu_s: int | None = None,
+               disk_mb: int | None = None) -> Limits:
+    """The sandbox limits of a submission: the ones given, the tier's (or the defaults) where one is None."""
+    base = tier_limits(tier)
+    return Limits(memory_mb=memory_mb if memory_mb is not None else base.memory_mb,
+                  timeout_s=timeout_s if timeout_s is not None else base.timeout_s, cpu_s=cpu_s,
+                  disk_mb=disk_mb if disk_mb is not None else Limits.disk_mb)
 
 
 def run_sandboxed(agent_ref: str, tasks: Sequence[str], tier: str, seeds: Sequence[int] | None, run_dir: Path,
