@@ -32,8 +32,8 @@ from uavbench.bench.submission.runs import tier_limits
 from uavbench.bench.submission.submit import submit
 from uavbench.bench.submission.verify import verify
 
-HOSTILE = Path(__file__).resolve().parent / "hostile_agents"
-EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "nearest_stale_agent.py"
+HOSTILE = Path(__file__).resolve().parents[1] / "hostile_agents"
+EXAMPLE = Path(__file__).resolve().parents[3] / "examples" / "nearest_stale_agent.py"
 TASK = "uavbench/grid-10x10-v0"  # 30 sensors on 10 x 10 cells: quick episodes
 BWRAP_OK, BWRAP_WHY = bwrap_status()
 needs_bwrap = pytest.mark.skipif(not BWRAP_OK, reason=f"the bwrap sandbox cannot run here: {BWRAP_WHY}")
@@ -331,11 +331,11 @@ def test_sigkill_of_the_harness_leaves_no_sandboxed_process(tmp_path):
     import time
 
     out = tmp_path / "lb"
-    agents = Path(__file__).parent / "engine_agents" / "bad_agents.py"
+    agents = Path(__file__).resolve().parents[1] / "engine_agents" / "bad_agents.py"
     cmd = [sys.executable, "-m", "uavbench.cli", "submit", f"{agents}:HangingAgent", "--name", "hangs", "--tier",
            "smoke", "--tasks", TASK, "--out", str(out), "--ledger", str(tmp_path / "ledger.sqlite"), "--sandbox",
            "bwrap", "--no-render"]
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[3])}
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 120

@@ -14,8 +14,8 @@ import pytest
 
 from uavbench.bench import run_protocol
 
-AGENTS = Path(__file__).parent / "engine_agents" / "bad_agents.py"
-ROOT = Path(__file__).resolve().parents[2]
+AGENTS = Path(__file__).resolve().parents[1] / "engine_agents" / "bad_agents.py"
+ROOT = Path(__file__).resolve().parents[3]
 TASK = "uavbench/paper-v0"
 
 

@@ -14,7 +14,7 @@ from uavbench.bench.submission.sandbox import SandboxUnavailable, choose_sandbox
 from uavbench.bench.submission.submit import submit
 from uavbench.cli import main
 
-AGENTS = Path(__file__).parent / "engine_agents" / "bad_agents.py"
+AGENTS = Path(__file__).resolve().parents[1] / "bench" / "engine_agents" / "bad_agents.py"
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "nearest_stale_agent.py"
 TASK = "uavbench/grid-10x10-v0"
 

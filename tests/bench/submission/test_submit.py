@@ -17,7 +17,7 @@ from uavbench.bench.results.store import Store
 from uavbench.bench.submission.submit import results_sha256, submit, verify
 from uavbench.cli import main
 
-EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "nearest_stale_agent.py"
+EXAMPLE = Path(__file__).resolve().parents[3] / "examples" / "nearest_stale_agent.py"
 TASK = "uavbench/grid-10x10-v0"  # 30 sensors on 10 x 10 cells: quick episodes
 
 

@@ -21,9 +21,9 @@ from uavbench.bench.submission.split import run_split
 from uavbench.core.dynamics import BatchedSim
 from uavbench.tasks import make_task
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 EXAMPLE = f"{ROOT / 'examples' / 'nearest_stale_agent.py'}:NearestStaleAgent"
-AGENTS = Path(__file__).resolve().parent / "engine_agents" / "split_agents.py"
+AGENTS = Path(__file__).resolve().parents[1] / "engine_agents" / "split_agents.py"
 TASK = "uavbench/grid-10x10-v0"  # 30 sensors on 10 x 10 cells: quick episodes
 #: The record fields that make a score: identical on both paths.
 SCORED = ("status", "reason", "privileged", "metrics", "curve", "curve_steps_used", "episodes",

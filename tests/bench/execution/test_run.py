@@ -8,7 +8,7 @@ import pytest
 
 from uavbench.bench import Store, run_protocol, summarize
 
-AGENTS = Path(__file__).parent / "engine_agents" / "bad_agents.py"
+AGENTS = Path(__file__).resolve().parents[1] / "engine_agents" / "bad_agents.py"
 TASK = "uavbench/paper-v0"
 
 

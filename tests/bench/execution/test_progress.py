@@ -11,7 +11,7 @@ import pytest
 from uavbench.bench.execution.progress import write_curves
 from uavbench.bench.results.records import RunRecord
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 
 
 def _records() -> list[RunRecord]:
