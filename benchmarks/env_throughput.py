@@ -1,11 +1,12 @@
-"""Env-steps per second of every uavbench face, against PettingZoo MPE `simple_spread_v3`.
+"""Env-steps per second of every uavbench face, against PettingZoo MPE `simple_spread` (v4, or v3 on older mpe2).
 
     python benchmarks/env_throughput.py [--seconds 3] [--out benchmarks/results/env_throughput.md]
 
 Runs in one process pinned to one core, with random actions, in one run so that the ratios
 against the peer are measured under the same conditions. A step is one env step of one copy:
 the batched core at B = 1024 doing one `step` counts 1024 env-steps. The batched rows include
-writing the paper observation of every copy.
+writing the paper observation of every copy. The table's first line names the versions this run
+measured with (mpe2's `simple_spread_v4` since mpe2 1.2; older releases ship `simple_spread_v3`).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import argparse
 import platform
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -52,10 +53,20 @@ def parallel_stepper(env, rng) -> Callable[[], int]:
     return step
 
 
-def mpe_stepper(rng) -> Callable[[], int]:
-    from mpe2 import simple_spread_v3
+def mpe_spread() -> tuple[Any, str]:
+    """MPE's `simple_spread` module of the installed mpe2 and its name: v4 (mpe2 >= 1.2), else v3."""
+    try:
+        from mpe2 import simple_spread_v4 as spread
 
-    env = simple_spread_v3.parallel_env(max_cycles=25)
+        return spread, "simple_spread_v4"
+    except ImportError:
+        from mpe2 import simple_spread_v3 as spread
+
+        return spread, "simple_spread_v3"
+
+
+def mpe_stepper(spread: Any) -> Callable[[], int]:
+    env = spread.parallel_env(max_cycles=25)
     env.reset(seed=0)
     spaces = {a: env.action_space(a) for a in env.possible_agents}
     for s in spaces.values():
@@ -126,8 +137,9 @@ def main() -> None:
     import uavbench
 
     rows: list[tuple[str, float]] = []
-    peer = rate(mpe_stepper(rng), args.seconds)
-    rows.append(("PettingZoo MPE simple_spread_v3 parallel env (peer)", peer))
+    spread, peer_name = mpe_spread()
+    peer = rate(mpe_stepper(spread), args.seconds)
+    rows.append((f"PettingZoo MPE {peer_name} parallel env (peer)", peer))
     rows.append(("uavbench.parallel_env, 1 UAV", rate(parallel_stepper(uavbench.parallel_env(), rng), args.seconds)))
     rows.append(("uavbench.parallel_env, 4 UAVs", rate(parallel_stepper(uavbench.parallel_env(n_uavs=4), rng), args.seconds)))
     rows.append(("gymnasium.make('uavbench/AoI-v0')", rate(gym_stepper(rng), args.seconds)))
@@ -137,14 +149,15 @@ def main() -> None:
     import gymnasium
     import numba
     import pettingzoo
+    from importlib.metadata import version
 
     lines = [
         f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores ({pinning}); "
         f"Python {platform.python_version()}, NumPy {np.__version__}, Numba {numba.__version__}, "
-        f"PettingZoo {pettingzoo.__version__}, Gymnasium {gymnasium.__version__}, uavbench {uavbench.__version__}. "
-        "Paper setting: N = 120 sensors, 20 x 20 cells, random actions.",
+        f"PettingZoo {pettingzoo.__version__}, mpe2 {version('mpe2')}, Gymnasium {gymnasium.__version__}, "
+        f"uavbench {uavbench.__version__}. Paper setting: N = 120 sensors, 20 x 20 cells, random actions.",
         "",
-        "| env | env-steps/s | x simple_spread_v3 |",
+        f"| env | env-steps/s | x {peer_name} |",
         "|---|---:|---:|",
     ]
     for name, value in rows:
