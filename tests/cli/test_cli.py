@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from uavbench.bench import bwrap
+from uavbench.bench.submission import bwrap
 from uavbench.bench.submission.sandbox import SandboxUnavailable, choose_sandbox
 from uavbench.bench.submission.submit import submit
 from uavbench.cli import main

@@ -184,7 +184,7 @@ class Agent(ABC):
         disasters). `env_factory(task, phase=..., kind="parallel"|"single"|"vector", ...)`, when
         given, returns a fresh env of one of them; an agent may instead build its own envs from
         the tasks. `budget_steps`: the env steps the agent may take in total, an env step being
-        one decision of one UAV in one env copy (protocol tiers: `uavbench.bench.tiers`). The
+        one decision of one UAV in one env copy (protocol tiers: `uavbench.bench.protocol.tiers`). The
         harness counts every simulator step taken in the phase, whoever built the env. After
         `pretrain` the agent must be deep-copyable: the harness adapts a fresh copy per test
         task. The return value (e.g. a training history) is recorded, not interpreted.

@@ -39,7 +39,7 @@ def test_the_newest_record_of_a_cell_supersedes_the_others():
 
 
 def test_an_agent_package_that_imports_another_hashes_it_too(tmp_path: Path, monkeypatch):
-    from uavbench.bench import code_hash
+    from uavbench.bench.protocol import code_hash
 
     agents = tmp_path / "uavbench" / "agents"
     for name, body in {"alpha/__init__.py": "from ..beta.core import g\n", "beta/__init__.py": "",

@@ -525,7 +525,7 @@ def _meters_budget(env: Any) -> bool:
 
 def _check_budget(budget: Any) -> int:
     if budget is None:
-        raise TypeError("budget_steps is required: the env-step budget of this phase (see uavbench.bench.tiers)")
+        raise TypeError("budget_steps is required: the env-step budget of this phase (see uavbench.bench.protocol.tiers)")
     if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < 0:
         raise ValueError(f"budget_steps must be an int >= 0, got {budget!r}")
     return int(budget)

@@ -9,7 +9,7 @@ A file holds
     [defaults.adapt]      adaptation phase (transfer agents and controls alike)
     [defaults.finetune]   adaptation of the transfer agents only (e.g. DQN's short exploration)
     [tiers.<tier>]        overrides for one budget tier (smoke, quick, standard, paper: the tiers
-                          of `uavbench.bench.tiers`), with [tiers.<tier>.adapt] and
+                          of `uavbench.bench.protocol.tiers`), with [tiers.<tier>.adapt] and
                           [tiers.<tier>.finetune] likewise; a tier must have its section
 
 resolved in that order (later wins): defaults, tier; then for the adaptation phase
