@@ -73,15 +73,17 @@ def _plot(args: argparse.Namespace) -> int:
 def add_plot_command(subparsers: Any) -> None:
     """`uavbench plot`: the leaderboard's plots only."""
     p = subparsers.add_parser("plot", help="draw the leaderboard's plots only",
-                              description="Draw the scores, adaptation-curve and along-the-axis plots of every family.")
+                              description="Draw the scores, adaptation-curve, performance-profile and along-the-axis plots of "
+                                          "every family.")
     p.add_argument("--store", default=None, help="results store, JSON file or leaderboard folder (default: "
                                                  "runs/results.sqlite if it exists, else leaderboards/)")
     p.add_argument("--submissions", type=Path, default=None, help="also plot the submissions in this folder")
     p.add_argument("--out", type=Path, default=Path("plots"), help="output folder (default: plots)")
     p.add_argument("--family", nargs="+", default=None, help="only these families")
-    p.add_argument("--kind", nargs="+", choices=("all", "scores", "adaptation", "along", "aoi-vs-n"),
-                   default=["all"], help="which plots (default: all; along: J and AoI against the family's axis, "
-                                         "for families of several variants; aoi-vs-n is its old name)")
+    p.add_argument("--kind", nargs="+", choices=("all", "scores", "adaptation", "profile", "along", "aoi-vs-n"),
+                   default=["all"], help="which plots (default: all; profile: the fraction of runs with J below "
+                                         "tau; along: J and AoI against the family's axis, for families of "
+                                         "several variants; aoi-vs-n is its old name)")
     p.set_defaults(handler=_plot)
 
 

@@ -155,14 +155,14 @@ def test_raw_records_plots_and_pages(board_dir):
         saved = json.loads((out / "paper" / f"{rec['run_id']}.json").read_text())
         assert saved == rec and saved["versions"] and saved["manifest_hash"] and saved["tier"] == "smoke"
     assert not list((out / "paper").glob("*.json"))[0].name.startswith("my-sub")  # submissions stay in their folder
-    for name in ("scores_smoke.png", "adaptation_smoke.png"):
+    for name in ("scores_smoke.png", "adaptation_smoke.png", "profile_smoke.png"):
         assert (out / "paper" / name).read_bytes()[:8] == PNG_MAGIC
     assert (out / "density" / "along_smoke.png").read_bytes()[:8] == PNG_MAGIC
     assert not (out / "paper" / "along_smoke.png").exists()  # one variant: no axis
     density = (out / "density" / "LEADERBOARD.md").read_text()
     assert "### Per variant" in density and "`uavbench/density-n40-v0`" in density
     page = (out / "paper" / "index.html").read_text()
-    assert 'src="scores_smoke.png"' in page and 'src="adaptation_smoke.png"' in page
+    assert 'src="scores_smoke.png"' in page and 'src="adaptation_smoke.png"' in page and 'src="profile_smoke.png"' in page
     assert not re.search(r"""(src|href)=["']?(https?:)?//""", page)  # nothing from the network
     assert page.count('<tr class="reference">') == 4 and page.count('<tr class="submission">') == 1
     assert (out / "index.html").exists() and "paper/index.html" in (out / "index.html").read_text()
@@ -221,7 +221,7 @@ def test_leaderboard_and_plot_commands(tmp_path, capsys):
     plots = tmp_path / "plots"
     assert main(["plot", "--store", str(src), "--out", str(plots), "--family", "density"]) == 0
     assert sorted(p.name for p in (plots / "density").iterdir()) == [
-        "adaptation_smoke.png", "along_smoke.png", "scores_smoke.png"]
+        "adaptation_smoke.png", "along_smoke.png", "profile_smoke.png", "scores_smoke.png"]
     assert "along_smoke.png" in capsys.readouterr().out
 
 

@@ -9,6 +9,7 @@ For every family that has records, `leaderboards/<family>/` receives
     LEADERBOARD.md          a table per (protocol, tier): the agents sorted by mean J ascending
     scores_<tier>.png       mean and IQM J with 95 % CIs per agent
     adaptation_<tier>.png   J against adaptation steps, mean and spread over runs
+    profile_<tier>.png      performance profiles: the fraction of runs with J below tau, per agent, 95 % bands
     along_<tier>.png        J and AoI against the family's axis (N, grid side, K, severity; uavbench.tasks.axis)
     index.html              the same tables, sortable by clicking a header, with the plots;
                             self-contained (inline CSS and JS, relative image paths, no network)

@@ -3,7 +3,7 @@
     plot_scores(board, path)        mean and IQM J with 95 % CIs, and the normalized score, per agent
     plot_adaptation(board, path)    J against adaptation steps: mean over runs and a +-1 s.d. band
     plot_along_axis(board, path)    J and AoI against the family's axis (N, grid side, K, disaster severity)
-    plot_profile(board, path)       performance profiles: the fraction of runs with J below tau (profiles.py)
+    plot_profile(board, path)       performance profiles: the fraction of runs with J below tau, with CI bands
     plot_board(board, folder)       all of the above (the axis plot for families of several variants)
 
 The replay of one episode as a GIF is replay.py.
@@ -21,10 +21,13 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
+from ..results.stats import performance_profile
+from .board import stratum
+
 if TYPE_CHECKING:  # pragma: no cover
     from .board import AgentRow, Board
 
-__all__ = ["plot_scores", "plot_adaptation", "plot_along_axis", "plot_board", "plot_boards", "PLOT_KINDS"]
+__all__ = ["plot_scores", "plot_adaptation", "plot_profile", "plot_along_axis", "plot_board", "plot_boards", "PLOT_KINDS"]
 
 _SUBMISSION_COLOUR = "tab:orange"
 _REFERENCE_COLOUR = "tab:blue"
@@ -192,6 +195,47 @@ def plot_adaptation(board: "Board", path: str | Path) -> Path:
     return _save(fig, Path(path))
 
 
+def plot_profile(board: "Board", path: str | Path, *, points: int = 200, seed: int = 0) -> Path:
+    """Performance profiles: per agent, the fraction of its runs with J below tau against tau, averaged
+    over the test tasks, with a 95 % stratified-bootstrap band (results/stats.py `performance_profile`)."""
+    fig = _figure(8, 4.6)
+    ax = fig.subplots()
+    by_label = _group_records(board)
+    strata_of: dict[str, list[list[float]]] = {}
+    for row in board.rows:
+        per_task: dict[str, list[float]] = defaultdict(list)
+        for rec in by_label.get(_row_key(row), []):
+            j = (rec.get("metrics") or {}).get("J")
+            if j is not None and math.isfinite(float(j)):
+                per_task[stratum(rec)].append(float(j))
+        if per_task:
+            strata_of[_row_key(row)] = list(per_task.values())
+    values = [j for strata in strata_of.values() for s in strata for j in s]
+    if values:
+        lo, hi = min(values), max(values)
+        pad = 0.05 * (hi - lo) if hi > lo else max(abs(lo) * 0.05, 1.0)
+        taus = np.linspace(lo - pad, hi + pad, points)
+        for i, row in enumerate(board.rows):
+            strata = strata_of.get(_row_key(row))
+            if not strata:
+                continue
+            prof = performance_profile(strata, taus, seed=seed)
+            colour = _colour(i, row)
+            ax.plot(taus, prof.fraction, color=colour, label=_label(row), drawstyle="steps-post",
+                    ls="--" if row.submission else "-")
+            ax.fill_between(taus, prof.low, prof.high, color=colour, alpha=0.15, step="post", lw=0)
+        ax.legend(fontsize=7, loc="lower right")
+    else:
+        ax.text(0.5, 0.5, "no successful runs", ha="center", va="center", transform=ax.transAxes)
+    ax.set_xlabel("tau: J threshold (lower J is better)")
+    ax.set_ylabel("fraction of runs with J < tau")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(color="0.9")
+    fig.suptitle(f"{board.family}, {board.tier} tier: performance profiles (mean over test tasks, 95 % "
+                 "stratified-bootstrap band)", fontsize=10)
+    return _save(fig, Path(path))
+
+
 def _axis_of(board: "Board"):
     from ...tasks.axis import family_axis
 
@@ -256,14 +300,16 @@ def plot_board(board: "Board", folder: str | Path) -> list[Path]:
     variants: `along_<tier>.png`); returns the files written."""
     folder = Path(folder)
     paths = [plot_scores(board, folder / f"scores_{board.slug}.png"),
-             plot_adaptation(board, folder / f"adaptation_{board.slug}.png")]
+             plot_adaptation(board, folder / f"adaptation_{board.slug}.png"),
+             plot_profile(board, folder / f"profile_{board.slug}.png")]
     if _axis_of(board) is not None:
         paths.append(plot_along_axis(board, folder / f"along_{board.slug}.png"))
     return paths
 
 
 #: The plots `plot_boards` draws, by name ("along": only for families with an axis).
-PLOT_KINDS: dict[str, Any] = {"scores": plot_scores, "adaptation": plot_adaptation, "along": plot_along_axis}
+PLOT_KINDS: dict[str, Any] = {"scores": plot_scores, "adaptation": plot_adaptation, "profile": plot_profile,
+                               "along": plot_along_axis}
 
 
 def plot_boards(boards: Mapping[str, Sequence["Board"]], out: str | Path,

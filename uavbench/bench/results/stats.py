@@ -14,7 +14,12 @@ pulls pandas and seaborn):
   the strata fixed (rliable's `StratifiedBootstrap` with `task_bootstrap=False`);
 - `probability_of_improvement(x, y)`: the mean over the strata both share of
   P(X > Y) + P(X = Y) / 2 for a run of X and a run of Y drawn independently (the Mann-Whitney
-  U statistic divided by n_x n_y, rliable's definition), for scores where higher is better.
+  U statistic divided by n_x n_y, rliable's definition), for scores where higher is better;
+- `performance_profile(strata, taus)`: the fraction of runs with a score below each tau (the mean
+  over strata of each stratum's fraction; rliable's run-score distribution for a score where
+  lower is better), with stratified-bootstrap CI bands.
+
+tests/bench/results/test_stats.py checks these against rliable on the same scores.
 
 `summarize(records)` builds the leaderboard rows: per family and overall, per agent.
 With one seed per task (the smoke and quick tiers) every stratum has one run and the
@@ -33,7 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 from .records import RunRecord
 
 __all__ = ["Interval", "iqm", "mean_of_strata", "stratified_bootstrap", "stratified_bootstrap_ci",
-           "probability_of_improvement",
+           "probability_of_improvement", "performance_profile", "Profile",
            "poi_interval", "SummaryRow", "summarize", "is_reference"]
 
 
@@ -162,6 +167,36 @@ def poi_interval(x_strata: Sequence[ArrayLike], y_strata: Sequence[ArrayLike], *
     alpha = (1.0 - confidence) / 2.0
     low, high = np.percentile(values, [100 * alpha, 100 * (1 - alpha)])
     return Interval(point, float(low), float(high))
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A performance profile: at each threshold tau, the fraction of runs below it and its CI band."""
+
+    taus: NDArray[np.float64]      # (T,) thresholds, increasing
+    fraction: NDArray[np.float64]  # (T,) mean over strata of the fraction of a stratum's runs with score < tau
+    low: NDArray[np.float64]       # (T,) lower end of the percentile CI at each tau
+    high: NDArray[np.float64]      # (T,) upper end
+
+
+def performance_profile(strata: Sequence[ArrayLike], taus: ArrayLike, *, reps: int = 2000, confidence: float = 0.95,
+                        seed: int = 0) -> Profile:
+    """The fraction of runs with a score below each of `taus` (lower scores are better, as J), averaged over
+    strata, with percentile bands over `reps` stratified bootstrap resamples (as `stratified_bootstrap`)."""
+    data = _strata(strata)
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+    grid = np.asarray(taus, dtype=np.float64).reshape(-1)
+    point = np.mean([(s[:, None] < grid[None, :]).mean(axis=0) for s in data], axis=0)
+    rng = np.random.default_rng(seed)
+    boot = np.zeros((reps, grid.size))
+    for s in data:
+        resampled = s[rng.integers(0, s.size, size=(reps, s.size))]
+        boot += (resampled[:, :, None] < grid[None, None, :]).mean(axis=1)
+    boot /= len(data)
+    alpha = (1.0 - confidence) / 2.0
+    low, high = np.percentile(boot, [100 * alpha, 100 * (1 - alpha)], axis=0)
+    return Profile(grid, point, low, high)
 
 
 # ------------------------------------------------------------------------------------ leaderboard rows
