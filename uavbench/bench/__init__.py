@@ -8,7 +8,8 @@
 
 `protocol` defines a run; `execution` runs protocol jobs and writes `results`; `report` reads
 `results`; `submission` composes protocol and execution for an untrusted agent. A room takes no
-other room's `_private` names (docs/architecture.md).
+other room's `_private` names (docs/architecture.md). Above the rooms, `benchmark.py` is what
+`uavbench run` does: checks, resume, `run_protocol`, summary, curves and leaderboards.
 
     >>> from uavbench.bench import run_protocol, summarize
     >>> records = run_protocol(["random", "greedy-max-aoi"], ["uavbench/paper-v0"], tier="smoke",
