@@ -14,7 +14,9 @@ from uavbench.bench.execution.run import run_protocol
 from uavbench.bench.submission.landlock import landlock_abi
 from uavbench.bench.submission.sandbox import Limits
 from uavbench.bench.results.store import Store
-from uavbench.bench.submission.submit import results_sha256, submit, verify
+from uavbench.bench.results.integrity import results_sha256
+from uavbench.bench.submission.submit import submit
+from uavbench.bench.submission.verify import verify
 from uavbench.cli import main
 
 EXAMPLE = Path(__file__).resolve().parents[3] / "examples" / "nearest_stale_agent.py"

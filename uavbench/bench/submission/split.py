@@ -65,6 +65,12 @@ class SplitExecutor(Executor):
         self.broken = broken
         self.losses: list[AgentProcessLost] = []
 
+    def close(self) -> None:
+        """Close the first host if no job took it (the agent's process it holds is killed)."""
+        if self._first is not None:
+            self._first.close()
+            self._first = None
+
     def _fail(self, tr: Tracker, reason: str, store: Store, ui: ProgressUI) -> None:
         for cell in tr.job.cells:
             if cell.index not in tr.done:
@@ -214,8 +220,7 @@ def run_split(agent_ref: str, tasks: Sequence[str], tier: str, *, run_dir: Path,
             records = run_protocol([agent_ref], list(tasks), tier, seeds=seeds, store=db, executor=executor,
                                    progress=False, indices=indices, resolve=lambda ref: described)
         finally:
-            if executor._first is not None:
-                executor._first.close()
+            executor.close()
         wall = time.monotonic() - t0
         ended = early or next((lost for lost in executor.losses if lost.wall), None)
         status, reason = ("ok", "") if ended is None else ("timeout" if ended.wall else ended.status, ended.reason)
