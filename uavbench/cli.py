@@ -201,7 +201,12 @@ def _run(args: argparse.Namespace) -> int:
         written = render(records, out_dir=out / "leaderboards")
         if written and not args.json:
             print(f"leaderboards: {out / 'leaderboards'} ({len(written)} files)")
-    bad = [r for r in records if r.status != "ok"]
+    unfit = sorted({(r.agent, r.task_id, r.reason) for r in records if r.status == "not_applicable"})
+    if unfit and not args.json:
+        print(f"not applicable (not run, listed on the leaderboards): {len(unfit)} agent-variant pair(s)")
+        for agent, task_id, reason in unfit:
+            print(f"  {agent} on {task_id}: {reason}")
+    bad = [r for r in records if r.status in ("failed", "violation")]
     if bad and not args.json:  # last, where they are seen
         print(f"{len(bad)} of {len(records)} run(s) did not end ok:")
         for r in bad:

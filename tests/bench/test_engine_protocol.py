@@ -98,3 +98,30 @@ def test_bad_arguments_are_value_errors(tmp_path):
         _run(tmp_path, ["random"], indices=[999])
     with pytest.raises(ValueError, match="unknown task id"):
         run_protocol(["random"], ["uavbench/paper-v9"], tier="smoke", store=tmp_path / "r.sqlite")
+
+
+def test_single_uav_agent_is_not_applicable_on_fleets(tmp_path):
+    solo = f"{AGENTS}:SoloAgent"
+    tasks = ["uavbench/fleet-k1-v0", "uavbench/fleet-k2-v0"]
+    recs = run_protocol([solo, "random"], tasks, "smoke", store=tmp_path / "r.sqlite", executor="inline",
+                        progress=False)
+    status = {(r.agent, r.task_id): r.status for r in recs}
+    assert status == {("SoloAgent", tasks[0]): "ok", ("SoloAgent", tasks[1]): "not_applicable",
+                      ("random", tasks[0]): "ok", ("random", tasks[1]): "ok"}
+    unfit = next(r for r in recs if r.status == "not_applicable")
+    assert unfit.reason == "SoloAgent is a single-UAV agent; uavbench/fleet-k2-v0 has K = 2 UAVs"
+    assert unfit.metrics["J"] is None and unfit.wall_s == 0.0
+    again = run_protocol([solo], tasks, "smoke", store=tmp_path / "r.sqlite", executor="inline", progress=False,
+                         retry_failed=True)  # a not-applicable pair is settled: not retried
+    assert [r.created_at for r in again] == [r.created_at for r in recs if r.agent == "SoloAgent"]
+    rows = summarize([r for r in recs if r.ok])
+    assert {r.agent for r in rows} == {"SoloAgent", "random"}
+
+
+def test_registered_single_uav_agents_declare_it():
+    from uavbench.bench.loading import load_agent
+
+    for ref in ("mldrl", "tlppo", "ppo", "dqn", "cellpick", "mldrl-cell", "ppo-mlp"):
+        assert load_agent(ref).max_uavs == 1, ref
+    for ref in ("cellpick-fleet", "ppo-shared", "tlppo-shared", "random", "greedy-max-aoi", "tour"):
+        assert load_agent(ref).max_uavs is None, ref

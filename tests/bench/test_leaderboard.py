@@ -389,3 +389,20 @@ def test_wall_time_over_the_tiers_allowance_is_marked_a_violation(tmp_path):
             "process, which the agent controls); **violation**: 4 runs over the tier's wall-time allowance of "
             "300 s (longest 301 s)") in md
     assert 'title="sandbox bwrap' in (out / "paper" / "index.html").read_text()
+
+
+def test_not_applicable_pairs_are_listed_not_scored(tmp_path):
+    k1, k2 = "uavbench/fleet-k1-v0", "uavbench/fleet-k2-v0"
+    why = "solo is a single-UAV agent; uavbench/fleet-k2-v0 has K = 2 UAVs"
+    records = [record("solo", k1, k, 0, 7000.0 + k) for k in range(2)]
+    records += [record("solo", k2, k, 0, None, status="not_applicable", reason=why) for k in range(2)]
+    records += [record("random", t, k, 0, 16000.0) for t in (k1, k2) for k in range(2)]
+    boards = build_boards(records)
+    (board,) = boards["fleet"]
+    assert board.not_applicable == [("solo", k2, why)]
+    assert {row.agent: (row.runs, row.failures) for row in board.rows} == {"solo": (2, 0), "random": (4, 0)}
+    assert [row.agent for row in board.variants[k2]] == ["random"]
+    render_leaderboard(records, tmp_path, plots=False, html=True)
+    md = (tmp_path / "fleet" / "LEADERBOARD.md").read_text()
+    assert f"- solo on `{k2}`: {why}" in md and "Failed runs" not in md
+    assert "not applicable (not run)" in (tmp_path / "fleet" / "index.html").read_text()

@@ -164,6 +164,8 @@ class Agent(ABC):
       privileged:  True if the agent reads `context.world` (knows the sensor map).
       obs_mode:    the observation mode the agent wants: "paper" (default) or "grid".
       training_note: a note the leaderboards show beside the name (e.g. "imitation start").
+      max_uavs:    the largest fleet (K) the agent can fly, None for any; the harness lists the
+                   variants of more UAVs as "not applicable" instead of running them.
 
     The harness owns the environments and the budgets; an agent must never step an env
     beyond the budget it is given, and never mutate anything it is handed.
@@ -174,6 +176,8 @@ class Agent(ABC):
     training_note: ClassVar[str] = ""
     """How the agent learns besides RL on its own reward, when it matters to a reader (e.g. an
     imitation start); shown beside its name on the leaderboards. Empty for most agents."""
+    max_uavs: ClassVar[int | None] = None
+    """The most UAVs the agent can fly (1 for single-UAV agents); None: any K."""
     obs_mode: str = "paper"
 
     def pretrain(self, train_tasks: Sequence[Any], env_factory: Callable[..., Any] | None = None,

@@ -234,6 +234,10 @@ def _section(board: "Board", plots: Sequence[str]) -> str:
     if failed:
         parts.append(f"<details><summary>{len(failed)} failed run(s)</summary><ul>"
                      + "".join(f"<li><b>{_e(a)}</b>: {_e(r)}</li>" for a, r in failed) + "</ul></details>")
+    if board.not_applicable:
+        parts.append(f"<details><summary>{len(board.not_applicable)} agent-variant pair(s) not applicable (not run)"
+                     "</summary><ul>" + "".join(f"<li><b>{_e(a)}</b> on <code>{_e(t)}</code>: {_e(r)}</li>"
+                                                for a, t, r in board.not_applicable) + "</ul></details>")
     for name in plots:
         parts.append(f'<figure><img src="{_e(name)}" alt="{_e(name)}" loading="lazy"><figcaption class="note">'
                      f"{_e(name)}</figcaption></figure>")

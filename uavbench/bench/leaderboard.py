@@ -216,6 +216,9 @@ class Board:
     """The label of the best reference (the registered agent of highest normalized score)."""
     variants: dict[str, list[AgentRow]]
     records: list[dict[str, Any]]
+    """The scored records (not-applicable ones are in `not_applicable`)."""
+    not_applicable: list[tuple[str, str, str]] = field(default_factory=list)
+    """(agent, task id, reason) of every pair the harness did not run because the agent cannot fly it."""
 
     @property
     def slug(self) -> str:
@@ -302,6 +305,10 @@ def build_boards(records: Iterable[Any], *, seed: int = 0) -> dict[str, list[Boa
     for rec in map(as_record_dict, records):
         key = (str(rec.get("family") or "unknown"), str(rec.get("protocol") or ""), str(rec.get("tier") or ""))
         by_section[key].append(rec)
+    unfit_by_section: dict[tuple[str, str, str], list[dict[str, Any]]] = defaultdict(list)
+    for key, recs in list(by_section.items()):
+        unfit_by_section[key] = [r for r in recs if r.get("status") == "not_applicable"]
+        by_section[key] = [r for r in recs if r.get("status") != "not_applicable"]
     tier_rank = {name: i for i, name in enumerate(TIERS)}
     boards: dict[str, list[Board]] = defaultdict(list)
     for (family, protocol, tier), recs in sorted(by_section.items(), key=lambda kv: (kv[0][0], kv[0][1],
@@ -312,7 +319,9 @@ def build_boards(records: Iterable[Any], *, seed: int = 0) -> dict[str, list[Boa
         if len(task_ids) > 1:
             for task_id in task_ids:
                 variants[task_id], _ = _rows([r for r in recs if str(r.get("task_id")) == task_id], seed)
-        boards[family].append(Board(family, protocol, tier, rows, best, variants, recs))
+        unfit = sorted({(str(r.get("agent")), str(r.get("task_id")), str(r.get("reason") or ""))
+                        for r in unfit_by_section[(family, protocol, tier)]})
+        boards[family].append(Board(family, protocol, tier, rows, best, variants, recs, unfit))
     return dict(boards)
 
 
@@ -449,6 +458,9 @@ def render_markdown(family: str, boards: Sequence[Board], plots: Mapping[str, Se
         failed = [(row.label, reason) for row in board.rows for reason in row.failure_reasons]
         if failed:
             out += ["Failed runs:", ""] + [f"- {label}: {reason}" for label, reason in failed] + [""]
+        if board.not_applicable:
+            out += ["Not applicable (not run):", ""] + [f"- {agent} on `{task_id}`: {reason}"
+                                                        for agent, task_id, reason in board.not_applicable] + [""]
         if board.variants:
             out += ["### Per variant", ""]
             for task_id, rows in board.variants.items():

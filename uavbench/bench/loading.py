@@ -68,6 +68,12 @@ class AgentFactory:
         return None if value is None else bool(value)
 
     @property
+    def max_uavs(self) -> int | None:
+        """The most UAVs the factory's agents fly (its `max_uavs`), None for any K or when it does not say."""
+        value = getattr(self.factory, "max_uavs", None)
+        return int(value) if isinstance(value, int) and not isinstance(value, bool) else None
+
+    @property
     def training_note(self) -> str:
         """The factory's (class or function) `training_note`, "" when it has none."""
         note = getattr(self.factory, "training_note", "")

@@ -37,7 +37,8 @@ from .tiers import Tier, get_tier
 if TYPE_CHECKING:
     from .executors import _Executor
 
-__all__ = ["Cell", "Job", "TrainTasks", "run_job", "run_protocol", "plan_cells", "failure_record", "DEFAULT_TASK"]
+__all__ = ["Cell", "Job", "TrainTasks", "run_job", "run_protocol", "plan_cells", "failure_record", "not_applicable",
+           "DEFAULT_TASK"]
 
 #: The task `uavbench run` scores when none is given.
 DEFAULT_TASK = "uavbench/paper-v0"
@@ -416,8 +417,11 @@ def run_protocol(
                               bool(factory.privileged) if factory else False, tid, seed, tier_obj.name,
                               tuple(seed_cells), context, _preload(factory),
                               factory.training_note if factory else "")
+                    unfit = "" if factory is None else not_applicable(factory.name, factory.max_uavs, tid)
                     if factory is None:
                         broken.extend(failure_record(job, c, "failed", load_error) for c in seed_cells)
+                    elif unfit:
+                        broken.extend(failure_record(job, c, "not_applicable", unfit) for c in seed_cells)
                     else:
                         jobs.append(job)
         for rec in broken:
@@ -436,6 +440,17 @@ def run_protocol(
     finally:
         if not isinstance(store, Store):
             db.close()
+
+
+def not_applicable(agent_name: str, max_uavs: int | None, task_id: str) -> str:
+    """Why `agent_name` (flying at most `max_uavs` UAVs) cannot run `task_id`; "" when it can."""
+    from ..tasks import task_spec
+
+    k = task_spec(task_id).n_uavs
+    if max_uavs is None or k <= max_uavs:
+        return ""
+    fleet = "a single-UAV agent" if max_uavs == 1 else f"it flies at most {max_uavs} UAVs"
+    return f"{agent_name} is {fleet}; {task_id} has K = {k} UAVs"
 
 
 def _preload(factory: AgentFactory | None) -> tuple[str, ...]:

@@ -39,7 +39,7 @@ PROTOCOL = "uavbench-protocol-v0"
 #: Version of the RunRecord JSON schema (bumped by any change of its fields).
 SCHEMA_VERSION = 1
 #: A run is "ok", "failed" (crash, hang, out of memory, bad action) or "violation" (over budget).
-STATUSES: tuple[str, ...] = ("ok", "failed", "violation")
+STATUSES: tuple[str, ...] = ("ok", "failed", "violation", "not_applicable")
 #: The keys of `RunRecord.metrics`, in report order (a value is None where it does not exist).
 METRIC_KEYS: tuple[str, ...] = (
     "J", "time_avg_aoi", "time_max_aoi", "moves", "oob_moves", "zero_shot_J", "adapt_auc",
@@ -109,9 +109,9 @@ class RunRecord:
     timings: dict[str, float] = field(default_factory=dict)
     """Seconds per phase: pretrain_s (shared by the job's cells), adapt_s, eval_s."""
     traceback: str | None = None
+    """The end of the Python traceback of a failed run (None otherwise)."""
     training_note: str = ""
     """The agent's `training_note` (e.g. "imitation start ..."), shown beside its name on the leaderboards."""
-    """The end of the Python traceback of a failed run (None otherwise)."""
     schema: int = SCHEMA_VERSION
 
     def __post_init__(self) -> None:

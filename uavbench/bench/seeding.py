@@ -38,7 +38,7 @@ def committed_records(folders: Iterable[str | Path]) -> list[RunRecord]:
                 continue  # not a record (a plot's data, a broken file): nothing to reuse
             if not isinstance(data, dict) or "run_id" not in data or path.stem != data.get("run_id"):
                 continue
-            if data.get("status") not in ("ok", "violation"):
+            if data.get("status") not in ("ok", "violation", "not_applicable"):
                 continue
             try:
                 out.append(RunRecord.from_dict(data))

@@ -173,10 +173,10 @@ class Store:
         return None if row is None else RunRecord.from_json(row[0])
 
     def finished(self, run_ids: Iterable[str], *, include_failed: bool = True) -> set[str]:
-        """The run ids among `run_ids` that have a record (ok and violation; failed too by default)."""
+        """The run ids among `run_ids` that have a record (ok, violation, not applicable; failed too by default)."""
         ids = list(run_ids)
         out: set[str] = set()
-        statuses = ("ok", "violation", "failed") if include_failed else ("ok", "violation")
+        statuses = ("ok", "violation", "not_applicable") + (("failed",) if include_failed else ())
         for start in range(0, len(ids), 500):
             chunk = ids[start:start + 500]
             marks = ", ".join("?" for _ in chunk)

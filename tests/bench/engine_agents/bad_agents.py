@@ -144,3 +144,13 @@ class HoardingAgent(_Random):
             self.train_env.reset()
         except BudgetExceeded:
             pass
+
+
+class SoloAgent(_Random):
+    """Flies one UAV only (`max_uavs = 1`): fleet variants are listed as not applicable, never run."""
+
+    max_uavs = 1
+
+    def reset(self, context):
+        if context.n_uavs != 1:
+            raise AssertionError("the harness ran a single-UAV agent on a fleet")

@@ -50,6 +50,9 @@ def make_mldrl_agent(*, tier: str | None = None, seed: int | None = None, **conf
     return MLDRLAgent(tier=tier, **config)
 
 
+make_mldrl_agent.max_uavs = 1  # type: ignore[attr-defined]  # read by the harness before building the agent
+
+
 def _register() -> None:
     try:
         from ..registry import list_agents, register_agent

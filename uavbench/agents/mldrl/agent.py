@@ -58,6 +58,7 @@ class MLDRLAgent(Agent):
     """
 
     name = "mldrl"
+    max_uavs = 1
     privileged = False
     obs_mode = "paper"
 

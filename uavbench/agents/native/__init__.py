@@ -70,6 +70,7 @@ def _factory(class_name: str):
 
     make.__doc__ = AGENTS_DOC.get(class_name, "")
     make.training_note = TRAINING_NOTES.get(class_name, "")  # type: ignore[attr-defined]
+    make.max_uavs = None if class_name == "FleetCellPickAgent" else 1  # type: ignore[attr-defined]
     return make
 
 

@@ -73,6 +73,7 @@ class NativeAgent(Agent):
     privileged = False
     obs_mode = "grid"
     training_note = IMITATION_NOTE
+    max_uavs = 1
 
     def __init__(self, config: NativeConfig | dict | None = None, *, tier: str | None = None, seed: int = 0,
                  **changes: Any) -> None:
@@ -375,6 +376,7 @@ class FleetCellPickAgent(NativeAgent):
     greedy-imitation start, then PPO on the fleet's AoI-drop reward."""
 
     name = "cellpick-fleet"
+    max_uavs = None
 
     def __init__(self, config: NativeConfig | dict | None = None, *, tier: str | None = None, seed: int = 0,
                  **changes: Any) -> None:

@@ -68,6 +68,7 @@ def _factory(algo: str, transfer: bool, fleet: bool):
         return cls(algo=algo, transfer=transfer, tier=tier, device=device, seed=seed, config=config,
                    overrides=overrides, verbose=verbose)
 
+    make.max_uavs = None if fleet else 1  # type: ignore[attr-defined]  # read by the harness before building
     return make
 
 

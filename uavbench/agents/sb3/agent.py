@@ -87,6 +87,7 @@ class SB3Agent(Agent):
     privileged = False
     obs_mode = "paper"
     fleet = False
+    max_uavs = 1
 
     def __init__(self, *, algo: str = "ppo", transfer: bool = True, tier: str = "smoke", device: str = "cpu",
                  seed: int = 0, config: str | None = None, overrides: dict[str, Any] | None = None,

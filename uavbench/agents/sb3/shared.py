@@ -31,6 +31,7 @@ class SharedPPOAgent(SB3Agent):
     """
 
     fleet = True
+    max_uavs = None
 
     def _sb3_kwargs(self, cfg: SB3Config, n_uavs: int) -> dict[str, Any]:
         kwargs = dict(cfg.sb3_kwargs)
