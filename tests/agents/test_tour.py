@@ -102,3 +102,9 @@ def test_polish_only_shortens_and_keeps_a_permutation():
     assert tour_length(d, better) <= tour_length(d, order)
     sol = solve_tour(cells, 20)
     assert sorted(sol.cells) == sorted(cells.tolist()) and sol.moves <= sol.ortools_moves
+
+
+def test_a_tour_stopped_by_the_time_cap_says_so():
+    cells = np.random.default_rng(3).choice(400, size=60, replace=False)
+    with pytest.warns(RuntimeWarning, match="time cap"):  # GLS never reaches 10**6 solutions: the cap stops it
+        solve_tour(cells, 20, solution_limit=10**6, time_limit_s=0.05, polish_kicks=0)

@@ -81,7 +81,8 @@ class TourAgent(Agent):
     """Patrol a short closed tour of the occupied cells, K UAVs evenly spread (see module doc).
 
     Args:
-      time_limit_s: safety cap on OR-Tools' search per map, seconds.
+      time_limit_s: safety cap on OR-Tools' search per map, seconds (a warning when it stops the
+        search: the tour then depends on the machine's speed).
       solution_limit: OR-Tools stops after this many solutions (the deterministic limit).
       polish_kicks: iterated-local-search rounds of the polish after OR-Tools (0: none).
       first_solution: OR-Tools' first-solution strategy ("CHRISTOFIDES", "PATH_CHEAPEST_ARC",
@@ -92,7 +93,7 @@ class TourAgent(Agent):
     name = "tour"
     privileged = True
 
-    def __init__(self, *, time_limit_s: float = 30.0, solution_limit: int = 100, polish_kicks: int = 1000,
+    def __init__(self, *, time_limit_s: float = 600.0, solution_limit: int = 100, polish_kicks: int = 1000,
                  first_solution: str = "CHRISTOFIDES", seed: int = 0) -> None:
         self.solver_options = dict(time_limit_s=time_limit_s, solution_limit=solution_limit,
                                    polish_kicks=polish_kicks, first_solution=first_solution, seed=seed)

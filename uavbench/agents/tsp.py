@@ -6,7 +6,10 @@
 1. OR-Tools' routing solver (`pywrapcp`, one vehicle) on the Manhattan matrix: first solution
    by `first_solution` (Christofides by default), then guided local search, stopped after
    `solution_limit` solutions (deterministic) or `time_limit_s` (a safety cap; if it is the
-   one that stops the search, the result may depend on the machine's speed).
+   one that stops the search, the result depends on the machine's speed and load, and a
+   `RuntimeWarning` says so). The cap is 600 s: the 30 x 30 grid's 232 occupied cells take
+   about 25 s for 100 solutions on one loaded core, so the old cap of 30 s was hit under load
+   and made the tour's J differ between two runs of the same cell.
 2. A polish that can only shorten the tour and is deterministic for a given seed: 2-opt and
    Or-opt (moving a segment of 1-3 cells, either way round) to a local optimum, then
    `polish_kicks` iterated-local-search rounds (a double-bridge kick inside a window of 30
@@ -18,6 +21,8 @@ Results are cached per (cells, grid, settings) in the process.
 from __future__ import annotations
 
 import functools
+import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -146,7 +151,12 @@ def _ortools_order(d: NDArray[np.int64], first_solution: str, solution_limit: in
     search.local_search_metaheuristic = routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
     search.solution_limit = int(solution_limit)
     search.time_limit.FromMilliseconds(max(1, int(round(time_limit_s * 1000))))
+    started = time.monotonic()
     solution = routing.SolveWithParameters(search)
+    if time.monotonic() - started >= 0.98 * time_limit_s:
+        warnings.warn(f"OR-Tools stopped at its time cap ({time_limit_s:g} s) before {solution_limit} solutions on "
+                      f"{n} cells: this tour depends on the machine's speed (raise time_limit_s)", RuntimeWarning,
+                      stacklevel=2)
     if solution is None:
         raise RuntimeError("OR-Tools found no tour (this should not happen for a complete graph)")
     index, order = routing.Start(0), []
@@ -181,7 +191,7 @@ def solve_tour(
     *,
     first_solution: str = "CHRISTOFIDES",
     solution_limit: int = 100,
-    time_limit_s: float = 30.0,
+    time_limit_s: float = 600.0,
     polish_kicks: int = 1000,
     seed: int = 0,
 ) -> TourSolution:
