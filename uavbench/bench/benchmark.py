@@ -43,7 +43,12 @@ class BenchmarkRun:
     @property
     def bad(self) -> list[RunRecord]:
         """The records that did not end ok (failed or violation)."""
-        return [r for r in self.records if r.status != "ok"]
+        return [r for r in self.records if r.status in ("failed", "violation")]
+
+    @property
+    def not_applicable(self) -> list[tuple[str, str, str]]:
+        """(agent, task id, reason) of the pairs not run because the agent cannot fly the variant's K."""
+        return sorted({(r.agent, r.task_id, r.reason) for r in self.records if r.status == "not_applicable"})
 
     @property
     def training_notes(self) -> dict[str, str]:

@@ -54,6 +54,11 @@ def _run(args: argparse.Namespace) -> int:
               + (f"   tensorboard: {tb}" if tb else " (tensorboard is not installed: CSV only)"))
         if run.leaderboard_files:
             print(f"leaderboards: {run.out / 'leaderboards'} ({len(run.leaderboard_files)} files)")
+    unfit = run.not_applicable
+    if unfit and not args.json:
+        print(f"not applicable (not run, listed on the leaderboards): {len(unfit)} agent-variant pair(s)")
+        for agent, task_id, reason in unfit:
+            print(f"  {agent} on {task_id}: {reason}")
     bad = run.bad
     if bad and not args.json:  # last, where they are seen
         print(f"{len(bad)} of {len(records)} run(s) did not end ok:")

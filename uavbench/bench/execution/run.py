@@ -13,7 +13,7 @@ from typing import Callable
 from ..protocol.host import one_line
 from ..protocol.job import Cell, Job, failure_record
 from ..protocol.loading import AgentFactory, load_agent
-from ..protocol.planning import plan_cells, preload_modules, test_indices, with_baselines
+from ..protocol.planning import not_applicable, plan_cells, preload_modules, test_indices, with_baselines
 from ..protocol.tiers import get_tier
 from ..results.provenance import git_commit, manifest_hash, package_versions
 from ..results.records import RunRecord
@@ -92,8 +92,11 @@ def run_protocol(
                               bool(factory.privileged) if factory else False, tid, seed, tier_obj.name,
                               tuple(seed_cells), context, preload_modules(factory),
                               factory.training_note if factory else "")
+                    unfit = "" if factory is None else not_applicable(factory.name, factory.max_uavs, tid)
                     if factory is None:
                         broken.extend(failure_record(job, c, "failed", load_error) for c in seed_cells)
+                    elif unfit:
+                        broken.extend(failure_record(job, c, "not_applicable", unfit) for c in seed_cells)
                     else:
                         jobs.append(job)
         for rec in broken:

@@ -22,7 +22,8 @@ from .job import Cell, Job
 from .loading import AgentFactory, DescribedAgent
 from .tiers import Tier
 
-__all__ = ["baseline_keys", "baselines", "test_indices", "plan_cells", "preload_modules", "with_baselines"]
+__all__ = ["baseline_keys", "baselines", "test_indices", "plan_cells", "not_applicable", "preload_modules",
+           "with_baselines"]
 
 def baseline_keys(task_id: str, index: int, seed: int, episodes: int) -> tuple[str, str]:
     """The store keys of a cell's (J_random, J_bound)."""
@@ -78,6 +79,17 @@ def plan_cells(agent: AgentFactory | str, task_id: str, tier: Tier, seeds: Seque
                                           seed=seed, tier=tier, manifest=manifest_hash()))
             out.append((int(seed), int(index), run_id_of(sha), sha))
     return out
+
+
+def not_applicable(agent_name: str, max_uavs: int | None, task_id: str) -> str:
+    """Why `agent_name` (flying at most `max_uavs` UAVs) cannot run `task_id`; "" when it can."""
+    from ...tasks import task_spec
+
+    k = task_spec(task_id).n_uavs
+    if max_uavs is None or k <= max_uavs:
+        return ""
+    fleet = "a single-UAV agent" if max_uavs == 1 else f"it flies at most {max_uavs} UAVs"
+    return f"{agent_name} is {fleet}; {task_id} has K = {k} UAVs"
 
 
 def preload_modules(factory: AgentFactory | None) -> tuple[str, ...]:

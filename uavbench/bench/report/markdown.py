@@ -134,6 +134,9 @@ def render_markdown(family: str, boards: Sequence[Board], plots: Mapping[str, Se
         failed = [(row.label, reason) for row in board.rows for reason in row.failure_reasons]
         if failed:
             out += ["Failed runs:", ""] + [f"- {label}: {reason}" for label, reason in failed] + [""]
+        if board.not_applicable:
+            out += ["Not applicable (not run):", ""] + [f"- {agent} on `{task_id}`: {reason}"
+                                                        for agent, task_id, reason in board.not_applicable] + [""]
         if board.variants:
             out += ["### Per variant", ""]
             for task_id, rows in board.variants.items():
