@@ -59,7 +59,7 @@ def main() -> None:
         local, local_s = _run("local", args, Path(tmp) / "local.sqlite")
         ray, ray_s = _run("ray", args, Path(tmp) / "ray.sqlite")
         if args.leaderboards is not None:
-            from uavbench.bench.leaderboard import render_leaderboard
+            from uavbench.bench.report.leaderboard import render_leaderboard
 
             render_leaderboard(list(ray.values()), args.leaderboards)
     cells = sorted(set(local) | set(ray))
