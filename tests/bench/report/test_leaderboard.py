@@ -407,4 +407,6 @@ def test_not_applicable_pairs_are_listed_not_scored(tmp_path):
     render_leaderboard(records, tmp_path, plots=False, html=True)
     md = (tmp_path / "fleet" / "LEADERBOARD.md").read_text()
     assert f"- solo on `{k2}`: {why}" in md and "Failed runs" not in md
+    assert f"- solo: scored on 1 of the 2 variants (`{k1}`)" in md  # its mean J is not the family's
+    assert "- random: scored on" not in md
     assert "not applicable (not run)" in (tmp_path / "fleet" / "index.html").read_text()

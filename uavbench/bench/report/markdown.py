@@ -91,6 +91,24 @@ def section_title(board: Board, *, markdown: bool = True) -> str:
     return f"Protocol {board.protocol or '?'}, tier {tick}{board.tier or '?'}{tick}"
 
 
+def _partial_coverage_notes(board: Board) -> list[str]:
+    """A note for every row scored on only some of the section's variants: its mean J is over those alone."""
+    variants = distinct_values(board.records, "task_id")
+    if len(variants) < 2:
+        return []
+    covered: dict[str, set[str]] = {}
+    for rec in board.records:
+        covered.setdefault(str(rec.get("agent_ref") or rec.get("agent")), set()).add(str(rec.get("task_id")))
+    out = []
+    for row in board.rows:
+        mine = covered.get(row.agent_ref or row.agent, set())
+        if 0 < len(mine) < len(variants):
+            out.append(f"- {row.label}: scored on {len(mine)} of the {len(variants)} variants "
+                       f"({', '.join(f'`{t}`' for t in sorted(mine))}); its mean J is over those alone, so compare "
+                       "it per variant (below), not with the rows scored on every variant")
+    return out
+
+
 def render_markdown(family: str, boards: Sequence[Board], plots: Mapping[str, Sequence[str]] | None = None) -> str:
     """The text of `leaderboards/<family>/LEADERBOARD.md`."""
     out = [f"# Leaderboard: the `{family}` family", "",
@@ -112,6 +130,7 @@ def render_markdown(family: str, boards: Sequence[Board], plots: Mapping[str, Se
         out.append("")
         notes = [f"- † {row.agent}: {row.training_note}" for row in board.rows if row.training_note]
         notes += [f"- ‡ {row.label}: {row.submission_note}" for row in board.rows if row.submission_note]
+        notes += _partial_coverage_notes(board)
         if notes:
             out += notes + [""]
         recs = board.records
