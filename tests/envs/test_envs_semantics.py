@@ -218,3 +218,23 @@ def test_flat_info_has_the_same_scalar_keys_at_every_step():
 def test_flat_info_must_be_a_bool():
     with pytest.raises(TypeError, match="flat_info"):
         uavbench.parallel_env(n_sensors=5, flat_info="yes")
+
+
+def test_envs_accept_a_task_object_as_well_as_its_id():
+    import gymnasium as gym
+
+    import uavbench
+    from uavbench.tasks import make_task
+
+    task = make_task("uavbench/disaster-severe-v0", "test", 3)
+    grid = dict(obs_mode="grid")  # the grid observation shows the sensor map
+    by_object, by_id = uavbench.parallel_env(task=task, **grid), uavbench.parallel_env(task=task.task_id, index=3, **grid)
+    obs_a, _ = by_object.reset(seed=0)
+    obs_b, _ = by_id.reset(seed=0)
+    assert obs_a.keys() == obs_b.keys() and all(np.array_equal(obs_a[k], obs_b[k]) for k in obs_a)
+    other, _ = uavbench.parallel_env(task=task.task_id, **grid).reset(seed=0)
+    assert not np.array_equal(obs_a["uav_0"], other["uav_0"])  # index 0 is another map: the object's index was used
+    single = gym.make("uavbench/AoI-v0", task=task, **grid)
+    assert np.array_equal(single.reset(seed=0)[0], obs_a["uav_0"])
+    with pytest.raises(TypeError, match="task must be a task id"):
+        uavbench.parallel_env(task=3)

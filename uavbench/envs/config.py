@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -12,6 +12,9 @@ from ..core.grid import validate_positions
 from ..core.layout import random_positions
 from ..core.observe import OBS_MODES
 from ..core.params import SystemParams
+
+if TYPE_CHECKING:
+    from ..tasks import Task
 
 __all__ = ["Scenario", "resolve_scenario", "RENDER_MODES"]
 
@@ -39,7 +42,7 @@ def resolve_scenario(
     params: SystemParams | None = None,
     obs_mode: str = "paper",
     render_mode: str | None = None,
-    task: str | None = None,
+    task: "str | Task | None" = None,
     split: str = "test",
     index: int = 0,
     phase: str = "after",
@@ -47,8 +50,9 @@ def resolve_scenario(
 ) -> Scenario:
     """Build the scenario from either a registered task, explicit positions, or a seeded random map.
 
-    Random placement (the paper's: N sensors uniform over the area) is used when neither `task`
-    nor `sensor_positions` is given; it draws from `seed` (default 0) once, so the map is fixed
+    `task` is a registered task id (with `split` and `index`) or a `uavbench.tasks.Task` itself
+    (what `make_task` returns; its own split and index). Random placement (the paper's: N sensors
+    uniform over the area) is used when neither `task` nor `sensor_positions` is given; it draws from `seed` (default 0) once, so the map is fixed
     for the life of the env. Keyword overrides of `SystemParams` fields are applied last.
     """
     if obs_mode not in OBS_MODES:
@@ -61,9 +65,14 @@ def resolve_scenario(
     if task is not None:
         if sensor_positions is not None or n_sensors is not None:
             raise TypeError("give either task=... or sensor_positions/n_sensors, not both")
-        from ..tasks import make_task
+        from ..tasks import Task, make_task
 
-        spec = make_task(task, split=split, index=index)
+        if isinstance(task, Task):
+            spec = task
+        elif isinstance(task, str):
+            spec = make_task(task, split=split, index=index)
+        else:
+            raise TypeError(f"task must be a task id (str) or a uavbench.tasks.Task, got {type(task).__name__}")
         task_id = spec.task_id
         positions = spec.layout(phase)
         base = spec.params if params is None else params
