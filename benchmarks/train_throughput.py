@@ -106,7 +106,7 @@ def main() -> None:
 
     set_clock(args.clock)
     from uavbench.agents.mldrl.config import MLDRLConfig
-    from uavbench.agents.mldrl.network import ObsCodec, n_params
+    from uavbench.agents.mldrl.mlp_policy import ObsCodec, n_params
     from uavbench.agents.mldrl.rollout import max_episode_steps
     from uavbench.agents.mldrl.trainer import TIMER_KEYS, MLDRLTrainer
     from uavbench.tasks import make_task

@@ -15,7 +15,7 @@ FLOORS = ("core", "tasks", "envs", "agents", "bench", "cli")
 ROOMS = ("results", "protocol", "execution", "report", "submission")  # lowest first
 KNOWN_CIRCLES = {frozenset({"uavbench.agents.sb3.agent", "uavbench.agents.sb3.shared"}),
                  frozenset({"uavbench.agents.native.agent", "uavbench.agents.native.meta_agent"})}
-KNOWN_PRIVATE = {("uavbench.agents.mldrl.cnn", "_orthogonal"), ("uavbench.agents.native.meta_agent", "_layout_and_params")}
+KNOWN_PRIVATE = {("uavbench.agents.native.meta_agent", "_layout_and_params")}
 KNOWN_LONG = {"agents/sb3/agent.py"}
 
 

@@ -15,16 +15,16 @@ torch.set_num_threads(1)
 from torch.func import hessian, jacrev, vmap  # noqa: E402
 
 from uavbench.agents.base import AgentContext  # noqa: E402
-from uavbench.agents.grid_cnn import conv_features, conv_layers  # noqa: E402
+from uavbench.agents.grid_conv import conv_features, conv_layers  # noqa: E402
 from uavbench.agents.mldrl.agent import MLDRLAgent  # noqa: E402
 from uavbench.agents.mldrl.checkpoint import CheckpointError  # noqa: E402
-from uavbench.agents.mldrl.cnn import GridCodec, cnn, init_cnn  # noqa: E402
+from uavbench.agents.mldrl.cnn_policy import GridCodec, cnn, init_cnn  # noqa: E402
 from uavbench.agents.mldrl.config import MLDRLConfig  # noqa: E402
 from uavbench.agents.mldrl.meta import (  # noqa: E402
     MetaProblem, adapt_tasks, flatten, inner_loss, kl_one, surrogate_one, unflatten,
 )
-from uavbench.agents.mldrl.nets import forward, forward_obs, grouped_policy  # noqa: E402
-from uavbench.agents.mldrl.network import log_probs  # noqa: E402
+from uavbench.agents.mldrl.policy_kinds import forward, forward_obs, grouped_policy  # noqa: E402
+from uavbench.agents.mldrl.mlp_policy import log_probs  # noqa: E402
 from uavbench.envs import AoIVectorEnv  # noqa: E402
 from uavbench.tasks import make_task  # noqa: E402
 
@@ -229,7 +229,7 @@ def mldrl_ckpts(n40, tmp_path_factory):
 
 
 def test_mldrl_cnn_checkpoint_round_trip_and_kind_errors(mldrl_ckpts):
-    from uavbench.agents.cnn import MLDRLCnn
+    from uavbench.agents.cnn_variants import MLDRLCnn
 
     ckpts, obs = mldrl_ckpts
     agent, path = ckpts["cnn"]
@@ -253,7 +253,7 @@ sb3 = pytest.importorskip("stable_baselines3")
 
 @pytest.fixture(scope="module")
 def ppo_cnn(n40, tmp_path_factory):
-    from uavbench.agents.cnn import TLPPOCnn
+    from uavbench.agents.cnn_variants import TLPPOCnn
 
     train, test, _ = n40
     agent = TLPPOCnn(tier="smoke", seed=0)
@@ -266,7 +266,7 @@ def ppo_cnn(n40, tmp_path_factory):
 
 def test_sb3_ppo_cnn_trains_acts_and_round_trips(ppo_cnn, n40):
     from uavbench.agents.sb3 import SB3Agent
-    from uavbench.agents.sb3.cnn import GridCNN
+    from uavbench.agents.sb3.cnn_extractor import GridCNN
 
     agent, summary, curve, path = ppo_cnn
     _, test, params = n40
@@ -307,10 +307,10 @@ def test_sb3_dqn_cnn_from_the_registry_and_refusals(n40):
 def test_the_cnn_agents_load_by_reference_for_the_harness():
     from uavbench.bench.protocol.loading import load_agent
 
-    factory = load_agent("uavbench.agents.cnn:TLPPOCnn")
+    factory = load_agent("uavbench.agents.cnn_variants:TLPPOCnn")
     agent = factory.make(seed=3, tier="smoke")
     assert factory.name == "tlppo-cnn" and agent.seed == 3 and agent.obs_mode == "grid"
-    factory = load_agent("uavbench.agents.cnn:MLDRLCnn")
+    factory = load_agent("uavbench.agents.cnn_variants:MLDRLCnn")
     agent = factory.make(seed=2, tier="quick")
     assert factory.name == "mldrl-cnn" and agent.config.seed == 2 and agent.config.I == 4
     assert agent.obs_mode == "grid"

@@ -23,7 +23,7 @@ from uavbench.agents.mldrl.meta import (  # noqa: E402
     MetaProblem, adapt_tasks, conjugate_gradient, flatten, inner_loss, inner_path, kl_one, surrogate_one,
     trpo_meta_step, unflatten,
 )
-from uavbench.agents.mldrl.network import ObsCodec, init_mlp, log_probs, mlp, mlp_dense  # noqa: E402
+from uavbench.agents.mldrl.mlp_policy import ObsCodec, init_mlp, log_probs, mlp, mlp_dense  # noqa: E402
 from uavbench.agents.mldrl.rollout import collect, gae, max_episode_steps  # noqa: E402
 from uavbench.agents.mldrl.trainer import MLDRLTrainer  # noqa: E402
 from uavbench.envs import AoIVectorEnv  # noqa: E402

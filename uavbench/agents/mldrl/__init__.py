@@ -1,9 +1,9 @@
 """MLDRL: the paper's meta-learning DRL (Xiao et al., Sec. III-B, Algorithm 1) on torch.func.
 
     config.py      MLDRLConfig: every hyperparameter, Table I defaults, per-tier presets
-    network.py     the policy / value MLPs as pure functions of a dict of tensors; the observation codec
-    cnn.py         the optional CNN over the grid observation (network="cnn"), pure functions likewise
-    nets.py        the network kinds behind one interface: codec, init, forward, grouped rollout policy
+    mlp_policy.py  the policy / value MLPs as pure functions of a dict of tensors; the observation codec
+    cnn_policy.py  the optional CNN over the grid observation (network="cnn"), pure functions likewise
+    policy_kinds.py  the network kinds behind one interface: codec, init, forward, grouped rollout policy
     rollout.py     one episode in every copy of one vector env, batched inference; GAE
     value.py       the value function and its Adam fit
     meta.py        the inner update (eqs. 18-19) and the TRPO meta step (eqs. 20-21): CG, FVP, line search

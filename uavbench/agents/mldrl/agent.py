@@ -27,8 +27,8 @@ from ..base import Agent, AgentContext
 from ..sampling import sample_from_logits
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from .config import MLDRLConfig
-from .nets import forward_obs, obs_mode_of
-from .network import Params
+from .policy_kinds import forward_obs, obs_mode_of
+from .mlp_policy import Params
 from .trainer import AdaptSession, MLDRLTrainer
 
 __all__ = ["MLDRLAgent"]

@@ -6,7 +6,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-from ..grid_cnn import CONV_CHANNELS, check_channels, check_network
+from ..grid_conv import CONV_CHANNELS, check_channels, check_network
 
 __all__ = ["MLDRLConfig", "TIER_PRESETS"]
 
@@ -59,7 +59,7 @@ class MLDRLConfig:
     """Policy and value networks: "mlp" (the paper's, over the paper observation) or "cnn" (a small CNN
     over the grid observation, `obs_mode="grid"`; docs/mldrl.md "CNN over the grid")."""
     conv_channels: tuple[int, ...] = CONV_CHANNELS
-    """network "cnn": output channels of its 3 x 3 conv layers (strides 2, 2, then 1; `uavbench.agents.grid_cnn`)."""
+    """network "cnn": output channels of its 3 x 3 conv layers (strides 2, 2, then 1; `uavbench.agents.grid_conv`)."""
     first_order: bool = False
     """First-order MAML: treat the inner update's Jacobian as the identity in the meta step."""
     pretrain_phases: tuple[str, ...] = ("before",)

@@ -39,8 +39,8 @@ import torch
 from torch import Tensor
 from torch.func import grad, jvp, vjp, vmap
 
-from .nets import forward
-from .network import Params, categorical_kl, log_probs
+from .policy_kinds import forward
+from .mlp_policy import Params, categorical_kl, log_probs
 from .timing import clock
 
 __all__ = ["Model", "policy_logits", "inner_loss", "adapt_one", "adapt_tasks", "inner_path", "surrogate_one", "kl_one", "MetaProblem",

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from torch import Tensor
 
 from ..training_reward import TrainingReward
-from .network import ObsCodec
+from .mlp_policy import ObsCodec
 from .timing import clock
 
 __all__ = ["Rollout", "collect", "max_episode_steps", "gae"]

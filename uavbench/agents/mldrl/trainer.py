@@ -40,8 +40,8 @@ from torch.func import vmap
 
 from .config import MLDRLConfig
 from .meta import MetaProblem, adapt_one, inner_path, trpo_meta_step
-from .nets import Codec, forward, grouped_policy, init_net, make_codec, obs_mode_of
-from .network import Params
+from .policy_kinds import Codec, forward, grouped_policy, init_net, make_codec, obs_mode_of
+from .mlp_policy import Params
 from .rollout import Rollout, collect, gae, max_episode_steps
 from .timing import clock
 from .value import ValueFunction

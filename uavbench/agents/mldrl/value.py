@@ -6,8 +6,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from .nets import forward, forward_prepared
-from .network import Params, init_mlp, prepare
+from .policy_kinds import forward, forward_prepared
+from .mlp_policy import Params, init_mlp, prepare
 
 __all__ = ["ValueFunction"]
 

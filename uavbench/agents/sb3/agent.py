@@ -40,7 +40,7 @@ from ..sampling import sample_from_logits
 from .budget import (CurvePoint, CurveRecorder, StepsExploration, curve_steps, fit_rollout, train_off_policy,
                      train_on_policy)
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from .cnn import GridCNN
+from .cnn_extractor import GridCNN
 from .config import ALGOS, SB3Config, load_config
 from .fleet import DropReadyFlag, ReadyMaskedPolicy
 from .vec_env import AoISB3VecEnv

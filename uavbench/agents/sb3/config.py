@@ -38,7 +38,7 @@ OWN_KEYS: dict[str, str] = {
     "n_envs": "env copies stepped together (one batched simulator)",
     "net_arch": "hidden layer sizes of the policy (and value) network (with network 'cnn': on top of the conv stack)",
     "network": "'mlp' (net_arch over the paper observation, default) or 'cnn' (the grid observation through "
-               "the conv stack of uavbench.agents.grid_cnn, then net_arch; single-UAV agents only)",
+               "the conv stack of uavbench.agents.grid_conv, then net_arch; single-UAV agents only)",
     "activation": "activation of the hidden layers: 'tanh' or 'relu'",
     "gamma_per_move": "fleet PPO: discount per own move; SB3's per-epoch gamma is its K-th root",
     "gae_lambda_per_move": "fleet PPO: GAE lambda per own move; SB3's per-epoch lambda is its K-th root",
@@ -200,7 +200,7 @@ def load_config(
     if own.setdefault("act_mode", "greedy") not in ("greedy", "sample"):
         raise ValueError(f"{path}: act_mode must be 'greedy' or 'sample', got {own['act_mode']!r}")
     if "network" in own:
-        from ..grid_cnn import check_network
+        from ..grid_conv import check_network
 
         check_network(own["network"], f"{path}: network")
     if not isinstance(own.setdefault("normalize_reward", False), bool):

@@ -1,6 +1,6 @@
 """The CNN over the grid observation as pure functions of a dict of tensors (for torch.func).
 
-The conv stack of `uavbench.agents.grid_cnn` (3 x 3 convolutions, padding 1, tanh; strides 2, 2,
+The conv stack of `uavbench.agents.grid_conv` (3 x 3 convolutions, padding 1, tanh; strides 2, 2,
 then 1), flattened, one dense tanh layer of `hidden` units and a linear head (4 logits for the policy,
 1 for the value). Parameters: "conv<k>_w" (out, in, 3, 3), "conv<k>_b" for k = 1, 2, ...;
 "fc_w" (hidden, features), "fc_b"; "out_w" (out, hidden), "out_b". The parameters determine the
@@ -24,8 +24,8 @@ from numpy.typing import NDArray
 from torch import Tensor
 from torch.func import vmap
 
-from ..grid_cnn import KERNEL, PADDING, conv_features, conv_layers, conv_strides
-from .network import Params, _orthogonal
+from ..grid_conv import KERNEL, PADDING, conv_features, conv_layers, conv_strides
+from .mlp_policy import Params, orthogonal
 
 __all__ = ["GridCodec", "init_cnn", "cnn", "grouped_cnn"]
 
@@ -79,12 +79,12 @@ def init_cnn(shape: Sequence[int], channels: Sequence[int], hidden: int, out_dim
     """
     params: Params = {}
     for k, (c_in, c_out, _, _) in enumerate(conv_layers(shape, channels), start=1):
-        w = _orthogonal(c_out, c_in * KERNEL * KERNEL, math.sqrt(2.0), gen, dtype)
+        w = orthogonal(c_out, c_in * KERNEL * KERNEL, math.sqrt(2.0), gen, dtype)
         params[f"conv{k}_w"] = w.reshape(c_out, c_in, KERNEL, KERNEL).to(device)
         params[f"conv{k}_b"] = torch.zeros(c_out, dtype=dtype, device=device)
-    params["fc_w"] = _orthogonal(hidden, conv_features(shape, channels), math.sqrt(2.0), gen, dtype).to(device)
+    params["fc_w"] = orthogonal(hidden, conv_features(shape, channels), math.sqrt(2.0), gen, dtype).to(device)
     params["fc_b"] = torch.zeros(hidden, dtype=dtype, device=device)
-    params["out_w"] = _orthogonal(out_dim, hidden, out_gain, gen, dtype).to(device)
+    params["out_w"] = orthogonal(out_dim, hidden, out_gain, gen, dtype).to(device)
     params["out_b"] = torch.zeros(out_dim, dtype=dtype, device=device)
     return params
 

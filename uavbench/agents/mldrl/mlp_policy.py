@@ -28,7 +28,7 @@ import torch
 from numpy.typing import NDArray
 from torch import Tensor
 
-__all__ = ["ObsCodec", "Params", "init_mlp", "prepare", "mlp", "mlp_dense", "grouped_weights",
+__all__ = ["ObsCodec", "Params", "orthogonal", "init_mlp", "prepare", "mlp", "mlp_dense", "grouped_weights",
            "grouped_mlp",
            "log_probs", "categorical_kl", "n_params"]
 
@@ -127,7 +127,8 @@ class ObsCodec:
                 "centres": torch.as_tensor(centres, device=device, dtype=dtype)}
 
 
-def _orthogonal(rows: int, cols: int, gain: float, gen: torch.Generator, dtype: torch.dtype) -> Tensor:
+def orthogonal(rows: int, cols: int, gain: float, gen: torch.Generator, dtype: torch.dtype) -> Tensor:
+    """A (rows, cols) orthogonal matrix times `gain`, drawn from `gen` in float64 (MLP and CNN initialisations)."""
     a = torch.randn(max(rows, cols), min(rows, cols), generator=gen, dtype=torch.float64)
     q, r = torch.linalg.qr(a)
     q = q * torch.sign(torch.diagonal(r))
@@ -141,7 +142,7 @@ def init_mlp(in_dim: int, hidden: int, out_dim: int, out_gain: float, *, gen: to
     shapes = [(hidden, in_dim, math.sqrt(2.0)), (hidden, hidden, math.sqrt(2.0)), (out_dim, hidden, out_gain)]
     params: Params = {}
     for k, (rows, cols, gain) in enumerate(shapes, start=1):
-        params[f"w{k}"] = _orthogonal(rows, cols, gain, gen, dtype).to(device)
+        params[f"w{k}"] = orthogonal(rows, cols, gain, gen, dtype).to(device)
         params[f"b{k}"] = torch.zeros(rows, dtype=dtype, device=device)
     return params
 

@@ -2,7 +2,7 @@
 
 Everything that learns (meta.py, value.py, trainer.py) calls `forward(params, codec_t, code)`;
 `codec_t` (the codec's `tensors`) says which network it is: the paper's MLP with its folded first
-layer (network.py, `ObsCodec`) or the CNN over the grid observation (cnn.py, `GridCodec`). For the
+layer (mlp_policy.py, `ObsCodec`) or the CNN over the grid observation (cnn_policy.py, `GridCodec`). For the
 MLP every function here is exactly the call it replaces (same operations, same numbers).
 """
 
@@ -14,9 +14,9 @@ import torch
 from torch import Tensor
 from torch.func import vmap
 
-from ..grid_cnn import check_network
-from .cnn import GridCodec, cnn, grouped_cnn, init_cnn
-from .network import ObsCodec, Params, grouped_mlp, grouped_weights, init_mlp, mlp_dense, prepare
+from ..grid_conv import check_network
+from .cnn_policy import GridCodec, cnn, grouped_cnn, init_cnn
+from .mlp_policy import ObsCodec, Params, grouped_mlp, grouped_weights, init_mlp, mlp_dense, prepare
 
 __all__ = ["Codec", "make_codec", "obs_mode_of", "init_net", "forward", "forward_prepared", "forward_obs",
            "grouped_policy"]

@@ -12,8 +12,8 @@ made every forward, gradient and Hessian-vector product about 4x slower on a CPU
 features (docs/mldrl.md, "CNN over the grid"). A 3 x 3 window of stride 2 still tells the cells
 apart (each cell falls on its own kernel tap), so the UAV's cell is not lost.
 
-This module holds the geometry only; `uavbench.agents.mldrl.cnn` (pure functions of a dict of
-tensors, for torch.func) and `uavbench.agents.sb3.cnn` (an SB3 features extractor) build the
+This module holds the geometry only; `uavbench.agents.mldrl.cnn_policy` (pure functions of a dict of
+tensors, for torch.func) and `uavbench.agents.sb3.cnn_extractor` (an SB3 features extractor) build the
 same layers from it. docs/mldrl.md and docs/baselines.md, "CNN over the grid", explain the choice.
 """
 

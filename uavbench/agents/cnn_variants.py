@@ -2,7 +2,7 @@
 
 Not registered (the default benchmark keeps its agents and its speed); give them by reference:
 
-    uavbench run --agents uavbench.agents.cnn:MLDRLCnn,uavbench.agents.cnn:TLPPOCnn --tier quick ...
+    uavbench run --agents uavbench.agents.cnn_variants:MLDRLCnn,uavbench.agents.cnn_variants:TLPPOCnn --tier quick ...
 
 Each is its MLP reference with the network switched to the CNN (docs/mldrl.md and
 docs/baselines.md, "CNN over the grid"): MLDRL with `network="cnn"`; the SB3 agents with the
