@@ -1,6 +1,6 @@
 """The house rules of docs/architecture.md, read from the source: floors import downwards, the rooms of
 bench/ one way, no import circle, no private name taken from another module, no class patched at run
-time, no file over 500 lines. The known exceptions (in the agents) are listed, so that no new one creeps in."""
+time, no file over 500 lines. No exception is listed: each rule holds for every module of uavbench/."""
 
 from __future__ import annotations
 
@@ -13,10 +13,6 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "uavbench"
 FLOORS = ("core", "tasks", "envs", "agents", "bench", "cli")
 ROOMS = ("results", "protocol", "execution", "report", "submission")  # lowest first
-KNOWN_CIRCLES = {frozenset({"uavbench.agents.sb3.agent", "uavbench.agents.sb3.shared"}),
-                 frozenset({"uavbench.agents.native.agent", "uavbench.agents.native.meta_agent"})}
-KNOWN_PRIVATE = {("uavbench.agents.native.meta_agent", "_layout_and_params")}
-KNOWN_LONG = {"agents/sb3/agent.py"}
 
 
 def _modules() -> dict[str, Path]:
@@ -100,7 +96,7 @@ def _part(module: str, level: int) -> str:
 
 
 def test_no_import_circle():
-    assert set(_circles(_graph())) <= KNOWN_CIRCLES
+    assert not _circles(_graph())
 
 
 def test_imports_go_down_the_floors_and_rooms():
@@ -123,7 +119,7 @@ def test_imports_go_down_the_floors_and_rooms():
 def test_no_private_name_of_another_module():
     taken = {(module, name) for module in MODULES for target, name in _imports(module)
              if name.startswith("_") and not name.startswith("__") and target != module}
-    assert taken <= KNOWN_PRIVATE
+    assert not taken
 
 
 def test_no_class_patched_at_run_time():
@@ -139,4 +135,4 @@ def test_no_class_patched_at_run_time():
 
 def test_no_file_over_500_lines():
     long = {str(p.relative_to(PACKAGE)) for p in PACKAGE.rglob("*.py") if len(p.read_text().splitlines()) > 500}
-    assert long <= KNOWN_LONG
+    assert not long

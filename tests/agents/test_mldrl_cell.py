@@ -166,6 +166,11 @@ def test_save_and_load_round_trip(smoke_agent, tmp_path):
     again = evaluate(loaded, "uavbench/paper-v0", index=0, episodes=1, seed=5, bound=False)
     assert again.J.tolist() == first.J.tolist()
     assert again.oob_moves.sum() == 0
+    from uavbench.agents.checkpoint import CheckpointError
+    from uavbench.agents.native.agent import NativeAgent
+
+    with pytest.raises(CheckpointError, match="MLDRLCellAgent.load"):  # the base class does not build its subclass
+        NativeAgent.load(tmp_path / "ckpt")
 
 
 def test_bad_settings_are_refused_with_their_name():

@@ -23,7 +23,8 @@ import uavbench  # noqa: E402
 import uavbench.agents.sb3  # noqa: E402,F401  (registers the agents)
 from uavbench import SystemParams, make_task  # noqa: E402
 from uavbench.agents import evaluate, list_agents, make_agent  # noqa: E402
-from uavbench.agents.sb3 import AGENTS, CheckpointError, SB3Agent  # noqa: E402
+from uavbench.agents.saved import load_saved_agent  # noqa: E402
+from uavbench.agents.sb3 import AGENTS, CheckpointError, SB3Agent, SharedPPOAgent  # noqa: E402
 from uavbench.agents.sb3.budget import curve_steps, fit_rollout  # noqa: E402
 from uavbench.agents.sb3.config import CONFIG_DIR, load_config, read_config_file  # noqa: E402
 from uavbench.agents.sb3.fleet import DropReadyFlag, ReadyMaskedPolicy  # noqa: E402
@@ -406,8 +407,12 @@ def test_fleet_ppo_runs_on_k2(fleet_trained, tmp_path, name):
     obs = _fleet_obs()
     a = agent.act(obs)
     assert a.shape == (5, 2) and a.dtype == np.int64
-    loaded = SB3Agent.from_checkpoint(agent.save(tmp_path / name))
+    saved = agent.save(tmp_path / name)
+    loaded = load_saved_agent(saved)
     assert type(loaded).__name__ == "SharedPPOAgent" and np.array_equal(loaded.act(obs), a)
+    assert np.array_equal(SharedPPOAgent.from_checkpoint(saved).act(obs), a)
+    with pytest.raises(CheckpointError, match="SharedPPOAgent.from_checkpoint"):
+        SB3Agent.from_checkpoint(saved)
 
 
 def test_fleet_env_counts_decisions_and_cycles_layouts():

@@ -7,7 +7,8 @@ Not registered (the default benchmark keeps its agents and its speed); give them
 Each is its MLP reference with the network switched to the CNN (docs/mldrl.md and
 docs/baselines.md, "CNN over the grid"): MLDRL with `network="cnn"`; the SB3 agents with the
 overrides {"network": "cnn", "net_arch": [512]} (the conv stack, one 512-unit tanh layer, the
-heads: the same network as MLDRL's CNN). The same agents without these classes:
+heads: the same network as MLDRL's CNN); the six SB3 classes are made from one table (`_SB3_VARIANTS`:
+algorithm and transfer setting). The same agents without these classes:
 `make_agent("mldrl", network="cnn")`, `make_agent("tlppo", overrides={"network": "cnn", "net_arch": [512]})`.
 Importing this module imports torch and stable-baselines3.
 """
@@ -64,43 +65,18 @@ class SB3Cnn(SB3Agent):
                          config=config, overrides=merged, verbose=verbose)
 
 
-class TLPPOCnn(SB3Cnn):
-    """TLPPO with the CNN over the grid: SB3 PPO pre-trained on pre-disaster layouts, fine-tuned on the task."""
-
-    name = "tlppo-cnn"
-    algo_name, transfer_flag = "ppo", True
-
-
-class TLA2CCnn(SB3Cnn):
-    """TLA2C with the CNN over the grid: SB3 A2C pre-trained on pre-disaster layouts, fine-tuned on the task."""
-
-    name = "tla2c-cnn"
-    algo_name, transfer_flag = "a2c", True
+def _sb3_cnn(class_name: str, name: str, algo: str, transfer: bool) -> type[SB3Cnn]:
+    """The `SB3Cnn` of one algorithm and transfer setting, a module-level class named `class_name`."""
+    label = algo.upper()
+    doc = (f"TL{label} with the CNN over the grid: SB3 {label} pre-trained on pre-disaster layouts, fine-tuned on "
+           "the task." if transfer else
+           f"{label} (SB3) with the CNN over the grid, from scratch on the task: the control of TL{label}Cnn.")
+    return type(class_name, (SB3Cnn,), {"__module__": __name__, "__qualname__": class_name, "__doc__": doc,
+                                        "name": name, "algo_name": algo, "transfer_flag": transfer})
 
 
-class TLDQNCnn(SB3Cnn):
-    """TLDQN with the CNN over the grid: SB3 DQN pre-trained on pre-disaster layouts, fine-tuned on the task."""
-
-    name = "tldqn-cnn"
-    algo_name, transfer_flag = "dqn", True
-
-
-class PPOCnn(SB3Cnn):
-    """PPO (SB3) with the CNN over the grid, from scratch on the task: the control of TLPPOCnn."""
-
-    name = "ppo-cnn"
-    algo_name, transfer_flag = "ppo", False
-
-
-class A2CCnn(SB3Cnn):
-    """A2C (SB3) with the CNN over the grid, from scratch on the task: the control of TLA2CCnn."""
-
-    name = "a2c-cnn"
-    algo_name, transfer_flag = "a2c", False
-
-
-class DQNCnn(SB3Cnn):
-    """DQN (SB3) with the CNN over the grid, from scratch on the task: the control of TLDQNCnn."""
-
-    name = "dqn-cnn"
-    algo_name, transfer_flag = "dqn", False
+#: class name, display name, algo, transfer
+_SB3_VARIANTS = (("TLPPOCnn", "tlppo-cnn", "ppo", True), ("TLA2CCnn", "tla2c-cnn", "a2c", True),
+                 ("TLDQNCnn", "tldqn-cnn", "dqn", True), ("PPOCnn", "ppo-cnn", "ppo", False),
+                 ("A2CCnn", "a2c-cnn", "a2c", False), ("DQNCnn", "dqn-cnn", "dqn", False))
+TLPPOCnn, TLA2CCnn, TLDQNCnn, PPOCnn, A2CCnn, DQNCnn = (_sb3_cnn(*row) for row in _SB3_VARIANTS)

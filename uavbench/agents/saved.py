@@ -8,6 +8,7 @@ A folder that holds none of them, or a damaged checkpoint, is a `CheckpointError
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -46,6 +47,10 @@ def load_saved_agent(folder: str | Path, **changes: Any) -> Agent:
     """The agent saved in `folder`, ready to act (and to adapt further); `changes` go to the native loader."""
     kind = saved_agent_kind(folder)
     if kind == "native":
+        if _meta_field(folder, "native.json", "agent") == "mldrl-cell":  # its own loader (meta-parameters)
+            from .native.meta_agent import MLDRLCellAgent
+
+            return MLDRLCellAgent.load(folder, **changes)
         from .native.agent import NativeAgent
 
         return NativeAgent.load(folder, **changes)
@@ -57,6 +62,19 @@ def load_saved_agent(folder: str | Path, **changes: Any) -> Agent:
         from ..interop.benchmarl_task import load_policy
 
         return load_policy(folder)
+    if _meta_field(folder, "agent.json", "fleet"):
+        from .sb3.shared import SharedPPOAgent
+
+        return SharedPPOAgent.from_checkpoint(folder)
     from .sb3.agent import SB3Agent
 
     return SB3Agent.from_checkpoint(folder)  # its loader refuses a damaged agent.json with a CheckpointError
+
+
+def _meta_field(folder: str | Path, meta_file: str, key: str) -> Any:
+    """`key` of the checkpoint's metadata file, None where it cannot be read (the kind's loader then says why)."""
+    try:
+        meta = json.loads((Path(folder) / meta_file).read_text())
+    except (OSError, UnicodeDecodeError, ValueError):
+        return None
+    return meta.get(key) if isinstance(meta, dict) else None

@@ -31,6 +31,7 @@ from .fleet import FLEET_FEATURES, FleetCellController, FleetGreedyTeacher
 from .networks import CellScorer, MovePolicy
 from .ppo import NativeTrainer
 from . import IMITATION_NOTE
+from .targets import layout_params_uavs
 from .teachers import make_teacher
 
 __all__ = ["NativeAgent", "FORMAT", "FORMAT_VERSION", "META_FILE"]
@@ -38,25 +39,6 @@ __all__ = ["NativeAgent", "FORMAT", "FORMAT_VERSION", "META_FILE"]
 FORMAT = "uavbench-native"
 FORMAT_VERSION = 1
 META_FILE = "native.json"
-
-
-def _layout_params_uavs(target: Any) -> tuple[NDArray[np.float64], SystemParams, int]:
-    """The post-disaster layout, parameters and K of a Task, or of a uavbench env's scenario."""
-    if hasattr(target, "after") and hasattr(target, "params") and hasattr(target, "layout"):
-        return np.asarray(target.after, dtype=np.float64), target.params, int(getattr(target, "n_uavs", 1))
-    base = getattr(target, "unwrapped", target)
-    scenario = getattr(base, "scenario", None)
-    if scenario is None:
-        raise TypeError(f"adapt takes a uavbench Task or a uavbench env, got {type(target).__name__}")
-    return np.asarray(scenario.positions, dtype=np.float64), scenario.params, int(scenario.n_uavs)
-
-
-def _layout_and_params(target: Any) -> tuple[NDArray[np.float64], SystemParams]:
-    """The post-disaster layout and parameters of a single-UAV Task or uavbench env."""
-    layout, params, k = _layout_params_uavs(target)
-    if k != 1:
-        raise ValueError(f"this native agent is single-UAV; the task has K = {k} UAVs (cellpick-fleet drives fleets)")
-    return layout, params
 
 
 class NativeAgent(Agent):
@@ -209,7 +191,7 @@ class NativeAgent(Agent):
         The first call on a task starts from the pre-trained policy; later calls on the same
         task continue (same optimiser state). Unused budget of a call is not carried over.
         """
-        layout, params, n_uavs = _layout_params_uavs(env)
+        layout, params, n_uavs = layout_params_uavs(env)
         self._set_uavs({n_uavs})
         if not self.config.adapt or budget_steps < params.max_decisions * n_uavs:
             return []
@@ -315,14 +297,14 @@ class NativeAgent(Agent):
     def load(cls, path: str | os.PathLike, **changes: Any) -> "NativeAgent":
         """A new agent from a checkpoint directory (a CheckpointError if it is not a valid one).
 
-        `changes` may override run-time settings (e.g. act_mode, adapt).
+        `changes` may override run-time settings (e.g. act_mode, adapt). An mldrl-cell checkpoint is
+        `MLDRLCellAgent.load`'s (`uavbench.agents.saved.load_saved_agent` picks the loader itself).
         """
         meta, tensors = load_checkpoint_dir(path, format=FORMAT, format_version=FORMAT_VERSION,
                                             kind_name="a native-agent checkpoint", meta_file=META_FILE)
         if meta.get("agent") == "mldrl-cell":  # meta-parameters and a value network: its own loader
-            from .meta_agent import MLDRLCellAgent
-
-            return MLDRLCellAgent.load(path, **changes)
+            raise CheckpointError(f"{path} holds an mldrl-cell agent: load it with MLDRLCellAgent.load(path) "
+                                  "or uavbench.agents.saved.load_saved_agent(path)")
         try:
             config = NativeConfig.from_dict(meta["config"])
             params = SystemParams(**meta["system_params"])

@@ -20,9 +20,10 @@ from torch.func import functional_call
 from ...core.params import SystemParams
 from ..checkpoint import CheckpointError, library_versions, load_checkpoint_dir, save_checkpoint_dir
 from . import META_NOTE
-from .agent import FORMAT, FORMAT_VERSION, META_FILE, NativeAgent, _layout_and_params
+from .agent import FORMAT, FORMAT_VERSION, META_FILE, NativeAgent
 from .cell_meta import CellMetaConfig, CellMetaTrainer
 from .config import NativeConfig
+from .targets import layout_and_params
 
 __all__ = ["MLDRLCellAgent"]
 
@@ -104,7 +105,7 @@ class MLDRLCellAgent(NativeAgent):
     def adapt(self, env: Any, budget_steps: int) -> list[dict[str, Any]]:
         """The inner update rule on the new layout (batches of `adapt_batch` episodes); a new layout starts
         again from the meta-parameters, the same one continues."""
-        layout, params = _layout_and_params(env)
+        layout, params = layout_and_params(env)
         if not self.config.adapt or budget_steps < params.max_decisions:
             return []
         if self.trainer is None:

@@ -18,53 +18,31 @@ hyperparameters and budget. docs/baselines.md documents every choice.
 from __future__ import annotations
 
 import copy
-import math
-import warnings
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
 import torch as th
-from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
-from stable_baselines3 import A2C, DQN, PPO
-from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
-from stable_baselines3.common.vec_env import VecNormalize
-from stable_baselines3.dqn.policies import DQNPolicy
+from stable_baselines3.common.policies import BasePolicy
 
 from ...core.params import SystemParams
 from ...envs.vector import AoIVectorEnv
 from ...tasks.types import Task
 from ..base import Agent, AgentContext
 from ..sampling import sample_from_logits
-from .budget import (CurvePoint, CurveRecorder, StepsExploration, curve_steps, fit_rollout, train_off_policy,
-                     train_on_policy)
+from .budget import CurvePoint, CurveRecorder, curve_steps, train_off_policy, train_on_policy
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from .cnn_extractor import GridCNN
 from .config import ALGOS, SB3Config, load_config
-from .fleet import DropReadyFlag, ReadyMaskedPolicy
+from .fleet import ReadyMaskedPolicy
+from .models import ACTIVATIONS, arch_kwargs, make_model, standalone_policy
+from .targets import check_budget, meters_budget, resolve_target, target_key, training_summary
 from .vec_env import AoISB3VecEnv
 
 __all__ = ["SB3Agent", "resolve_target", "Evaluation"]
 
 Evaluation = tuple[float, float]
 """(return, J) of one evaluation episode."""
-
-_CLASSES = {"ppo": PPO, "a2c": A2C, "dqn": DQN}
-_ACTIVATIONS = {"tanh": th.nn.Tanh, "relu": th.nn.ReLU}
-
-
-def resolve_target(target: Any) -> tuple[NDArray[np.float64], SystemParams, int, str | None]:
-    """(layout, params, K, task id) of what `adapt` is given: a `Task` (its post-disaster
-    layout) or any uavbench env (its scenario's layout: copy 0's for a multi-layout vector env)."""
-    if isinstance(target, Task):
-        return np.asarray(target.after), target.params, target.n_uavs, target.task_id
-    base = getattr(target, "unwrapped", target)
-    scenario = getattr(base, "scenario", None)
-    if scenario is None:
-        raise TypeError(f"adapt() needs a uavbench Task or a uavbench env (AoIEnv, AoIVectorEnv, parallel_env), "
-                        f"got {type(target).__name__}")
-    return np.asarray(scenario.positions), scenario.params, scenario.n_uavs, scenario.task_id
 
 
 class SB3Agent(Agent):
@@ -178,10 +156,7 @@ class SB3Agent(Agent):
 
     def _arch_kwargs(self, net_arch: Sequence[int], activation: str) -> dict[str, Any]:
         """SB3 policy_kwargs of the architecture: the net_arch MLP, behind the conv stack for network "cnn"."""
-        kwargs: dict[str, Any] = {"net_arch": list(net_arch), "activation_fn": _ACTIVATIONS[activation]}
-        if self.network == "cnn":
-            kwargs["features_extractor_class"] = GridCNN
-        return kwargs
+        return arch_kwargs(self.network, net_arch, activation)
 
     def _sb3_kwargs(self, cfg: SB3Config, n_uavs: int) -> dict[str, Any]:
         return dict(cfg.sb3_kwargs)
@@ -224,29 +199,9 @@ class SB3Agent(Agent):
     # ------------------------------------------------------------------ models and policies
     def _make_model(self, cfg: SB3Config, env: Any, budget: int, n_uavs: int):
         """A fresh SB3 model on `env`, its rollout fitted to `budget` and DQN's epsilon in env steps."""
-        kwargs = self._sb3_kwargs(cfg, n_uavs)
-        policy: Any = ReadyMaskedPolicy if self.fleet else "MlpPolicy"
-        if self.algo in ("ppo", "a2c"):
-            kwargs["n_steps"] = max(1, fit_rollout(budget, env.max_decisions_per_step, self._n_steps(cfg)))
-            if self.algo == "ppo":
-                kwargs["batch_size"] = min(int(kwargs.get("batch_size", 64)), env.num_envs * kwargs["n_steps"])
-        else:
-            kwargs["buffer_size"] = max(1, min(int(kwargs.get("buffer_size", 1_000_000)), budget))
-        with warnings.catch_warnings():
-            # PPO warns when the rollout is not a multiple of the minibatch: the last one is smaller.
-            warnings.filterwarnings("ignore", message=".*mini-batch size.*")
-            warnings.filterwarnings("ignore", message=".*not a multiple of.*")
-            model_env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=float(kwargs.get("gamma", 0.99))) \
-                if cfg.own["normalize_reward"] else env
-            model = _CLASSES[self.algo](policy, model_env, seed=self.seed, device=self.device, verbose=self.verbose,
-                                        policy_kwargs=self._policy_kwargs(cfg), **kwargs)
-        if self.algo == "dqn":
-            steps = cfg.own.get("exploration_steps")
-            if steps is None:
-                steps = float(kwargs.get("exploration_fraction", 0.1)) * budget
-            model.exploration_schedule = StepsExploration(model, kwargs.get("exploration_initial_eps", 1.0),
-                                                          kwargs.get("exploration_final_eps", 0.05), int(steps))
-        return model
+        return make_model(self.algo, ReadyMaskedPolicy if self.fleet else "MlpPolicy", env, cfg,
+                          self._sb3_kwargs(cfg, n_uavs), budget, n_steps=self._n_steps(cfg), seed=self.seed,
+                          device=self.device, verbose=self.verbose, policy_kwargs=self._policy_kwargs(cfg))
 
     @staticmethod
     def _n_steps(cfg: SB3Config) -> int:
@@ -259,17 +214,8 @@ class SB3Agent(Agent):
 
     def _standalone_policy(self, obs_shape: Sequence[int], net_arch: Sequence[int], activation: str) -> BasePolicy:
         """A policy of the trained architecture (the conv stack included) without a model or an env (for loading)."""
-        obs_space = spaces.Box(-np.inf, np.inf, shape=tuple(int(s) for s in obs_shape), dtype=np.float32)
-        kwargs = self._arch_kwargs(net_arch, activation)
-        lr = lambda _: 0.0  # noqa: E731 - never trained through this policy's optimiser
-        if self.algo == "dqn":
-            policy = DQNPolicy(obs_space, spaces.Discrete(4), lr, **kwargs)
-        elif self.fleet:
-            policy = ReadyMaskedPolicy(obs_space, spaces.Discrete(4), lr, features_extractor_class=DropReadyFlag,
-                                       **kwargs)
-        else:
-            policy = ActorCriticPolicy(obs_space, spaces.Discrete(4), lr, **kwargs)
-        return policy.to(self.device)
+        return standalone_policy(self.algo, self.fleet, obs_shape, self._arch_kwargs(net_arch, activation),
+                                 self.device)
 
     def _load_weights(self, policy: BasePolicy, state: dict[str, th.Tensor], what: str) -> None:
         try:
@@ -291,7 +237,7 @@ class SB3Agent(Agent):
         (the harness meters every simulator step, its own envs' or not; docs/baselines.md).
         Returns a summary (steps used, training episodes, their mean return and J).
         """
-        budget = _check_budget(budget_steps)
+        budget = check_budget(budget_steps)
         tasks = list(train_tasks)
         if not self.transfer:
             # No pre-training; an untrained policy of the seeded initialisation acts until the
@@ -323,7 +269,7 @@ class SB3Agent(Agent):
         env.close()
         self.history.update(pretrain_steps=int(env.decisions),
                             pretrain_tasks=sorted({f"{t.task_id}:{t.split}:{t.index}" for t in tasks}))
-        return _summary(env.decisions, callback.episodes)
+        return training_summary(env.decisions, callback.episodes)
 
     def adapt(self, env: Any, budget_steps: int | None = None, *, curve_points: int | None = None) -> list[CurvePoint]:
         """Train on a new task for at most `budget_steps` more env steps; return its learning curve.
@@ -342,15 +288,15 @@ class SB3Agent(Agent):
         every evaluation episode would be charged to the budget, and the harness measures the
         curve itself. Evaluation episodes never train and are not counted in `budget_steps`.
         """
-        budget = _check_budget(budget_steps)
+        budget = check_budget(budget_steps)
         layout, params, n_uavs, task_id = resolve_target(env)
         cfg = self._configs["adapt"]
-        key = _target_key(layout, params, n_uavs)
+        key = target_key(layout, params, n_uavs)
         session = self._session
         if session is None or session["key"] != key:
             session = self._start_session(key, layout, params, n_uavs, task_id, budget, cfg)
         if curve_points is None:
-            curve_points = 0 if _meters_budget(env) else int(cfg.own.get("curve_points", 3))
+            curve_points = 0 if meters_budget(env) else int(cfg.own.get("curve_points", 3))
         train_env, model = session["env"], session["model"]
         start = int(train_env.decisions)
         recorder = None
@@ -466,7 +412,7 @@ class SB3Agent(Agent):
             obs_shape = tuple(int(s) for s in meta.get("obs_shape") or [meta["obs_dim"]])
             n_uavs = int(meta["n_uavs"])
             net_arch, activation = [int(u) for u in meta["net_arch"]], str(meta["activation"])
-            if activation not in _ACTIVATIONS:
+            if activation not in ACTIVATIONS:
                 raise ValueError(activation)
         except (KeyError, TypeError, ValueError) as exc:
             raise CheckpointError(f"{path}: agent.json lacks a valid obs_dim / n_uavs / net_arch / activation "
@@ -498,11 +444,18 @@ class SB3Agent(Agent):
 
     @classmethod
     def from_checkpoint(cls, path: str | Path, *, device: str = "cpu") -> "SB3Agent":
-        """A new agent of the kind, algo, transfer, tier, seed and overrides (network included) of the checkpoint."""
-        meta, _ = load_checkpoint(path)
-        from .shared import SharedPPOAgent
+        """A new agent of the algo, transfer, tier, seed and overrides (network included) of the checkpoint.
 
-        kind = SharedPPOAgent if meta.get("fleet") else SB3Agent
+        `SB3Agent.from_checkpoint` reads the single-UAV agents' checkpoints, `SharedPPOAgent.from_checkpoint`
+        the fleet agents'; `uavbench.agents.saved.load_saved_agent(path)` picks the kind itself.
+        """
+        meta, _ = load_checkpoint(path)
+        if bool(meta.get("fleet")) != cls.fleet:
+            kind = "a fleet" if meta.get("fleet") else "a single-UAV"
+            other = "SharedPPOAgent" if meta.get("fleet") else "SB3Agent"
+            raise CheckpointError(f"{path} holds {kind} agent: load it with {other}.from_checkpoint(path) or "
+                                  "uavbench.agents.saved.load_saved_agent(path)")
+        kind = cls if cls.fleet else SB3Agent
         try:
             overrides = dict(meta.get("overrides") or {})
             if meta.get("network", "mlp") != "mlp":
@@ -514,25 +467,3 @@ class SB3Agent(Agent):
         return agent.load(path)
 
 
-def _target_key(layout: NDArray[np.float64], params: SystemParams, n_uavs: int) -> bytes:
-    """Identifies an adaptation target: the layout's bytes, the parameters and K."""
-    return np.ascontiguousarray(layout, dtype=np.float64).tobytes() + repr((params, n_uavs)).encode()
-
-
-def _meters_budget(env: Any) -> bool:
-    """Whether `env` counts its steps against a budget (the harness's metered envs do)."""
-    return hasattr(env, "steps_left") and hasattr(env, "budget_steps")
-
-
-def _check_budget(budget: Any) -> int:
-    if budget is None:
-        raise TypeError("budget_steps is required: the env-step budget of this phase (see uavbench.bench.protocol.tiers)")
-    if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < 0:
-        raise ValueError(f"budget_steps must be an int >= 0, got {budget!r}")
-    return int(budget)
-
-
-def _summary(steps: int, episodes: list[dict[str, Any]]) -> dict[str, Any]:
-    return {"steps": int(steps), "episodes": len(episodes),
-            "mean_return": float(np.mean([e["r"] for e in episodes])) if episodes else math.nan,
-            "mean_J": float(np.mean([e["J"] for e in episodes])) if episodes else math.nan}
