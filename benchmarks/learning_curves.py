@@ -38,6 +38,21 @@ from pathlib import Path
 
 import numpy as np
 
+#: modules renamed since a state file may have been written (old -> new), so that older states still resume
+RENAMED_MODULES = {"uavbench.agents.mldrl.network": "uavbench.agents.mldrl.mlp_policy",
+                   "uavbench.agents.mldrl.nets": "uavbench.agents.mldrl.policy_kinds",
+                   "uavbench.agents.mldrl.cnn": "uavbench.agents.mldrl.cnn_policy",
+                   "uavbench.agents.sb3.cnn": "uavbench.agents.sb3.cnn_extractor",
+                   "uavbench.agents.grid_cnn": "uavbench.agents.grid_conv",
+                   "uavbench.agents.cnn": "uavbench.agents.cnn_variants"}
+
+
+class _StateUnpickler(pickle.Unpickler):
+    """`pickle.load` that finds the classes of a renamed module (RENAMED_MODULES) under its new name."""
+
+    def find_class(self, module: str, name: str):
+        return super().find_class(RENAMED_MODULES.get(module, module), name)
+
 
 def _test_layouts(task_id: str, n: int):
     from uavbench.tasks import make_task
@@ -88,7 +103,7 @@ def train_curve(args: argparse.Namespace) -> None:
     state = None
     if args.state is not None and args.state.exists():
         with args.state.open("rb") as fh:
-            state = pickle.load(fh)
+            state = _StateUnpickler(fh).load()
         if (state["agent_name"], state["task"], state["seed"], state["tier"]) != (args.agent, args.task, args.seed,
                                                                               args.tier):
             raise SystemExit(f"{args.state} holds the curve of {state['agent_name']} on {state['task']} (seed "
