@@ -1,9 +1,12 @@
 """Env-steps per second of every uavbench face, against PettingZoo MPE `simple_spread` (v4, or v3 on older mpe2).
 
-    python benchmarks/env_throughput.py [--seconds 3] [--out benchmarks/results/env_throughput.md]
+    python benchmarks/env_throughput.py [--seconds 5] [--rounds 5] [--out benchmarks/results/env_throughput.md]
 
 Runs in one process pinned to one core, with random actions, in one run so that the ratios
-against the peer are measured under the same conditions. A step is one env step of one copy:
+against the peer are measured under the same conditions. The rows are measured in `--rounds`
+interleaved rounds (each row `--seconds / --rounds` per round, the peer first in every round); a
+row's rate is its median over the rounds and its ratio the median of its per-round ratios to the
+peer, so a slow spell of a shared machine moves both sides of a ratio alike. A step is one env step of one copy:
 the batched core at B = 1024 doing one `step` counts 1024 env-steps. The batched rows include
 writing the paper observation of every copy. The table's first line names the versions this run
 measured with (mpe2's `simple_spread_v4` since mpe2 1.2; older releases ship `simple_spread_v3`).
@@ -127,24 +130,32 @@ def batched_stepper(n_envs: int, rng) -> Callable[[], int]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--seconds", type=float, default=3.0, help="measuring time per row")
+    parser.add_argument("--seconds", type=float, default=5.0, help="measuring time per row, over all rounds")
+    parser.add_argument("--rounds", type=int, default=5, help="interleaved measuring rounds (medians are reported)")
     parser.add_argument("--batch-sizes", type=int, nargs="+", default=[1, 64, 1024, 8192])
     parser.add_argument("--out", type=Path, default=None, help="also write the markdown table here")
     args = parser.parse_args()
+    if args.rounds < 1 or not args.seconds > 0:
+        parser.error(f"--rounds must be >= 1 and --seconds > 0, got {args.rounds} and {args.seconds}")
 
     pinning = pin_to_one_core()
     rng = np.random.default_rng(0)
     import uavbench
 
-    rows: list[tuple[str, float]] = []
     spread, peer_name = mpe_spread()
-    peer = rate(mpe_stepper(spread), args.seconds)
-    rows.append((f"PettingZoo MPE {peer_name} parallel env (peer)", peer))
-    rows.append(("uavbench.parallel_env, 1 UAV", rate(parallel_stepper(uavbench.parallel_env(), rng), args.seconds)))
-    rows.append(("uavbench.parallel_env, 4 UAVs", rate(parallel_stepper(uavbench.parallel_env(n_uavs=4), rng), args.seconds)))
-    rows.append(("gymnasium.make('uavbench/AoI-v0')", rate(gym_stepper(rng), args.seconds)))
-    for b in args.batch_sizes:
-        rows.append((f"BatchedSim + paper obs, B = {b}", rate(batched_stepper(b, rng), args.seconds)))
+    steppers: list[tuple[str, Callable[[], int]]] = [
+        (f"PettingZoo MPE {peer_name} parallel env (peer)", mpe_stepper(spread)),
+        ("uavbench.parallel_env, 1 UAV", parallel_stepper(uavbench.parallel_env(), rng)),
+        ("uavbench.parallel_env, 4 UAVs", parallel_stepper(uavbench.parallel_env(n_uavs=4), rng)),
+        ("gymnasium.make('uavbench/AoI-v0')", gym_stepper(rng)),
+    ] + [(f"BatchedSim + paper obs, B = {b}", batched_stepper(b, rng)) for b in args.batch_sizes]
+    rates = np.zeros((args.rounds, len(steppers)))
+    for r in range(args.rounds):
+        for i, (_, step_once) in enumerate(steppers):
+            rates[r, i] = rate(step_once, args.seconds / args.rounds)
+    ratios = rates / rates[:, :1]
+    rows = [(name, float(np.median(rates[:, i])), float(np.median(ratios[:, i])),
+             float(ratios[:, i].min()), float(ratios[:, i].max())) for i, (name, _) in enumerate(steppers)]
 
     import gymnasium
     import numba
@@ -157,11 +168,14 @@ def main() -> None:
         f"PettingZoo {pettingzoo.__version__}, mpe2 {version('mpe2')}, Gymnasium {gymnasium.__version__}, "
         f"uavbench {uavbench.__version__}. Paper setting: N = 120 sensors, 20 x 20 cells, random actions.",
         "",
-        f"| env | env-steps/s | x {peer_name} |",
-        "|---|---:|---:|",
+        f"Medians over {args.rounds} interleaved rounds of {args.seconds / args.rounds:g} s per row; the range is"
+        " the lowest and highest per-round ratio.",
+        "",
+        f"| env | env-steps/s | x {peer_name} | range |",
+        "|---|---:|---:|---:|",
     ]
-    for name, value in rows:
-        lines.append(f"| {name} | {value:,.0f} | {value / peer:,.1f} |")
+    for name, value, ratio, low, high in rows:
+        lines.append(f"| {name} | {value:,.0f} | {ratio:,.1f} | {low:,.1f} - {high:,.1f} |")
     emit_table("\n".join(lines), args.out)
 
 

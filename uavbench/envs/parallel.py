@@ -114,27 +114,30 @@ class AoIParallelEnv(ParallelEnv):
             raise RuntimeError("step() called after the episode terminated (t >= T): call reset()")
         if not isinstance(actions, dict):
             raise TypeError(f"actions must be a dict agent -> action, got {type(actions).__name__}")
-        for agent in actions:
-            if agent not in self._index:
-                raise ValueError(f"unknown agent {agent!r} in actions; agents are {self.possible_agents}")
+        index = self._index
+        if not index.keys() >= actions.keys():
+            unknown = next(agent for agent in actions if agent not in index)
+            raise ValueError(f"unknown agent {unknown!r} in actions; agents are {self.possible_agents}")
         ready = session.ready
+        chosen = self._actions
         for k, agent in enumerate(self.possible_agents):
             if agent in actions:
                 value = check_action(actions[agent], agent)
-                self._actions[k] = value if ready[k] else 0
+                chosen[k] = value if ready[k] else 0
             elif ready[k]:
                 raise ValueError(f"agent {agent!r} is ready to decide but has no action in actions")
             else:
-                self._actions[k] = 0
-        obs = session.step(self._actions)
+                chosen[k] = 0
+        obs = session.step(chosen)
         done = session.done
         agents = self.agents
         obs = obs.copy()  # one copy of the reused buffer; the agents' observations are views of it
         observations = dict(zip(agents, obs))
         rewards = dict(zip(agents, session.last_reward))
-        terminations = {a: done for a in agents}
-        truncations = {a: False for a in agents}
-        infos = {a: session.info(k, flat=self.flat_info) for k, a in enumerate(agents)}
+        terminations = dict.fromkeys(agents, done)
+        truncations = dict.fromkeys(agents, False)
+        info, flat = session.info, self.flat_info
+        infos = {a: info(k, flat) for k, a in enumerate(agents)}
         if done:
             self.agents = []
         return observations, rewards, terminations, truncations, infos

@@ -118,39 +118,39 @@ class SimSession:
 
     def step(self, actions: NDArray[np.int64]) -> NDArray[np.float32]:
         """Advance by one decision epoch with already checked actions (K,)."""
+        if self._done:
+            raise RuntimeError("step() called after the episode terminated (t >= T): call reset()")
         if not self.started:
             raise RuntimeError("step() called before reset(): call reset() first")
-        if self.done:
-            raise RuntimeError("step() called after the episode terminated (t >= T): call reset()")
         self._actions[0] = actions
         sim = self.sim
         result = sim.step(self._actions, validate=False)
+        # Python scalars and lists read once per step (B = 1: `tolist()[0]` is one call, not a view and a call);
+        # the snapshot is shared by every agent's info.
         t = sim.t.item(0)
-        # One snapshot per step, as Python scalars, shared by every agent's info.
-        self._shared = {"t": t, "dt": sim.dt.item(0), "avg_aoi": t - sim.sum_gen_time.item(0) / sim.n_sensors,
+        dt = sim.dt.item(0)
+        self._shared = {"t": t, "dt": dt, "avg_aoi": t - sim.sum_gen_time.item(0) / sim.n_sensors,
                         "max_aoi": t - sim.min_gen_time.item(0)}
-        self._done = bool(sim.terminated[0])
-        self.last_dt = self._shared["dt"]
-        self.last_reward = result.reward[0].tolist()
-        self.last_oob = result.out_of_bounds[0].tolist()
-        self._ready = sim.ready[0].tolist()
-        for path, cell in zip(self.full_path, sim.uav_cell[0].tolist()):
+        self._done = sim.terminated.item(0)
+        self.last_dt = dt
+        self.last_reward = result.reward.tolist()[0]
+        self.last_oob = result.out_of_bounds.tolist()[0]
+        self._ready = sim.ready.tolist()[0]
+        for path, cell in zip(self.full_path, sim.uav_cell.tolist()[0]):
             if path[-1] != cell:
                 path.append(cell)
         return self.observer()[0]
 
-    def info(self, k: int, *, flat: bool = False) -> dict[str, Any]:
+    def info(self, k: int, flat: bool = False) -> dict[str, Any]:
         """UAV `k`'s info. `flat`: the same scalar keys at every step, the episode statistics so far
         as `episode_<name>` (what tensor-based libraries need), instead of `"episode"` at the end."""
         ready = self._ready[k]
-        info: dict[str, Any] = dict(self._shared)
-        info["out_of_bounds"] = self.last_oob[k]
-        info["ready"] = ready
-        info["action_mask"] = _READY_MASK.copy() if ready else _BUSY_MASK.copy()
+        info: dict[str, Any] = {**self._shared, "out_of_bounds": self.last_oob[k], "ready": ready,
+                                "action_mask": _READY_MASK.copy() if ready else _BUSY_MASK.copy()}
         if flat:
             for name, value in episode_stats(self.sim).items():
                 info[EPISODE_PREFIX + name] = value
-        elif self.done:
+        elif self._done:
             info["episode"] = episode_stats(self.sim)
         return info
 
