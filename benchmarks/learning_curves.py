@@ -6,7 +6,7 @@
     PYTHONPATH=. python benchmarks/learning_curves.py --agent mldrl --tier paper --steps 20000000 \\
         --state leaderboards/paper/curves/state/mldrl.pkl
     PYTHONPATH=. python benchmarks/learning_curves.py --plot leaderboards/paper/curves/*.csv \\
-        --png leaderboards/paper/learning_curves.png
+        --png leaderboards/paper/learning_curves.png --summary benchmarks/results/learning_curves.md
 
 Pre-trains the agent as `pretrain` does (the `--tier` preset: copies per iteration, MLDRL's I and
 W; for `cellpick` the standard tier's imitation steps first) but on a budget of `--steps`, and every
@@ -22,12 +22,14 @@ pickled after every point, and a later run with the same `--state` continues fro
 exactly as if it had never stopped (checked: same weights; keep `--threads` and the machine's float
 kernels the same), so a curve of many CPU-hours can be
 computed over several sittings or machines. The state file is a pickle: load only files you made.
-The plot draws every CSV with the greedy heuristic and the tour on the same test tasks as lines.
+The plot draws every CSV with the greedy heuristic and the tour on the same test tasks as lines,
+and prints (`--summary`: writes) whether each curve has flattened: the slope of J on log2(steps)
+over its last doubling of steps, with a 95 % CI; "still falling" when the whole CI is below 0.
 """
 
 from __future__ import annotations
 
-from _common import emit_table  # noqa: F401  # sets the single-thread env first
+from _common import emit_table  # sets the single-thread env first (import before numpy)
 
 import argparse
 import csv
@@ -165,6 +167,52 @@ def agent_steps(agent) -> int:
     return int(trainer.total_steps) if trainer is not None else 0
 
 
+def last_doubling_trend(points: list[tuple[int, float]]) -> dict[str, float] | None:
+    """Has a curve flattened? The OLS slope of test J on log2(env steps) over its last doubling of steps.
+
+    The slope is the change of J per doubling of the budget, with its 95 % confidence interval (Student
+    t on the regression's standard error); None with fewer than 4 points in the last doubling.
+    """
+    from scipy import stats
+
+    last = max(s for s, _ in points)
+    window = sorted(p for p in points if p[0] >= last / 2)
+    if len(window) < 4:
+        return None
+    fit = stats.linregress(np.log2([s for s, _ in window]), [j for _, j in window])
+    half = float(stats.t.ppf(0.975, len(window) - 2) * fit.stderr)
+    return {"from": float(window[0][0]), "to": float(last), "points": float(len(window)),
+            "mean_J": float(np.mean([j for _, j in window])), "slope": float(fit.slope),
+            "low": float(fit.slope) - half, "high": float(fit.slope) + half}
+
+
+def trend_verdict(trend: dict[str, float] | None) -> str:
+    if trend is None:
+        return "too few points"
+    if trend["high"] < 0:
+        return "still falling"
+    if trend["low"] > 0:
+        return "rising"
+    return "no trend (the CI holds 0)"
+
+
+def trend_table(series: dict[str, list[tuple[int, float]]]) -> str:
+    """Markdown: per curve, its first and last points and the trend of its last doubling."""
+    rows = ["| agent | first point | last point | last doubling (points) | mean J there | "
+            "J change per doubling [95% CI] | verdict |", "|---|---:|---:|---|---:|---:|---|"]
+    for name, points in sorted(series.items()):
+        points = sorted(points)
+        trend = last_doubling_trend(points)
+        (s0, j0), (s1, j1) = points[0], points[-1]
+        span = "" if trend is None else (f"{trend['from'] / 1e6:.2f}-{trend['to'] / 1e6:.2f} M "
+                                         f"({trend['points']:.0f})")
+        mean = "" if trend is None else f"{trend['mean_J']:,.0f}"
+        slope = "" if trend is None else f"{trend['slope']:+,.0f} [{trend['low']:+,.0f}, {trend['high']:+,.0f}]"
+        rows.append(f"| {name} | {j0:,.0f} at {s0 / 1e6:.2f} M | {j1:,.0f} at {s1 / 1e6:.2f} M | {span} | "
+                    f"{mean} | {slope} | {trend_verdict(trend)} |")
+    return "\n".join(rows)
+
+
 def plot(args: argparse.Namespace) -> None:
     import matplotlib
 
@@ -183,7 +231,10 @@ def plot(args: argparse.Namespace) -> None:
     fig, ax = plt.subplots(figsize=(8, 5))
     for name, points in sorted(series.items()):
         points.sort()
-        ax.plot([p[0] for p in points], [p[1] for p in points], marker="o", ms=3, label=name)
+        trend = last_doubling_trend(points)
+        label = name if trend is None else (f"{name} (last doubling: {trend['slope']:+,.0f} "
+                                            f"[{trend['low']:+,.0f}, {trend['high']:+,.0f}] per doubling)")
+        ax.plot([p[0] for p in points], [p[1] for p in points], marker="o", ms=3, label=label)
     if task is not None:
         tests = _test_layouts(task, args.test_tasks)
         for ref, style in (("greedy-max-aoi", "--"), ("tour", ":")):
@@ -200,6 +251,7 @@ def plot(args: argparse.Namespace) -> None:
     args.png.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.png, dpi=120)
     print(args.png)
+    emit_table(trend_table(series), args.summary)
 
 
 def main() -> None:
@@ -224,6 +276,8 @@ def main() -> None:
                         help="pickle the training state here after every point, and resume from it if it exists")
     parser.add_argument("--plot", nargs="+", default=None, help="draw these CSVs instead of training")
     parser.add_argument("--png", type=Path, default=Path("leaderboards/paper/learning_curves.png"))
+    parser.add_argument("--summary", type=Path, default=None,
+                        help="with --plot: also write the table of trends (has each curve flattened?) here")
     args = parser.parse_args()
     if args.plot:
         plot(args)
