@@ -130,3 +130,22 @@ def test_performance_profile_is_the_fraction_below_tau_with_a_band():
     assert prof.fraction.tolist() == [0.0, (0.5 + 0.0) / 2, (1.0 + 0.5) / 2, 1.0]
     assert prof.low[0] == prof.high[0] == 0.0 and prof.low[-1] == prof.high[-1] == 1.0
     assert prof.low[1] < prof.fraction[1] < prof.high[1]
+
+
+def test_summary_rows_do_not_depend_on_the_order_of_the_records():
+    """The committed paper leaderboard's records, shuffled: the same rows, CIs included (the store's
+    order once moved every bootstrap interval when one agent's records were replaced)."""
+    import random
+    from pathlib import Path
+
+    from uavbench.bench.results.records import RunRecord
+    from uavbench.bench.results.stats import summarize
+
+    folder = Path(__file__).resolve().parents[3] / "leaderboards" / "paper"
+    records = [RunRecord.from_json(p.read_text()) for p in sorted(folder.glob("*.json"))]
+    records = [r for r in records if r.agent_ref in ("tour", "greedy-max-aoi", "random", "cellpick")
+               and r.tier == "standard"]
+    assert len({r.seed for r in records}) > 1, "the test needs several seeds per task"
+    shuffled = list(records)
+    random.Random(3).shuffle(shuffled)
+    assert summarize(shuffled, reps=300) == summarize(records, reps=300)

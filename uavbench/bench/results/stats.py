@@ -252,7 +252,9 @@ def _strata_of(records: Sequence[RunRecord], metric: str) -> dict[tuple[str, int
 def _group_rows(group: str, records: Sequence[RunRecord], *, reps: int, seed: int, raw_j: bool,
                 references: Collection[str] | None) -> list[SummaryRow]:
     by_agent: dict[str, list[RunRecord]] = {}
-    for rec in records:
+    # A canonical order (the bootstrap draws stratum by stratum, means sum in order): every number of a row
+    # is then a function of the scores alone, not of the order the store returned them in.
+    for rec in sorted(records, key=lambda r: (r.task_id, r.index, r.seed, r.run_id)):
         by_agent.setdefault(rec.agent_ref, []).append(rec)
 
     def interval(strata: dict, stat: str) -> Interval | None:
