@@ -410,3 +410,17 @@ def test_not_applicable_pairs_are_listed_not_scored(tmp_path):
     assert f"- solo: scored on 1 of the 2 variants (`{k1}`)" in md  # its mean J is not the family's
     assert "- random: scored on" not in md
     assert "not applicable (not run)" in (tmp_path / "fleet" / "index.html").read_text()
+
+
+def test_a_rendered_folder_read_back_as_a_store_keeps_its_not_applicable_pairs(tmp_path):
+    k1, k2 = "uavbench/fleet-k1-v0", "uavbench/fleet-k2-v0"
+    why = "solo is a single-UAV agent; uavbench/fleet-k2-v0 has K = 2 UAVs"
+    records = [record("solo", k1, 0, 0, 7000.0), record("random", k1, 0, 0, 16000.0),
+               record("random", k2, 0, 0, 15000.0),
+               record("solo", k2, 0, 0, None, status="not_applicable", reason=why)]
+    first, second = tmp_path / "first", tmp_path / "second"
+    render_leaderboard(records, first, plots=False, html=False)
+    for store, out in ((first, second), (first / "fleet", tmp_path / "third")):  # the folders are the store
+        render_leaderboard(store, out, plots=False, html=False)
+        md = (out / "fleet" / "LEADERBOARD.md").read_text()
+        assert f"- solo on `{k2}`: {why}" in md and "| random |" in md and "| solo |" in md

@@ -53,13 +53,17 @@ def load_records(source: Any) -> list[dict[str, Any]]:
     """The run records (as dicts) of `source`, without the submissions.
 
     `source`: a results store object, a path to a SQLite store, a JSON file (one record or a
-    list), a leaderboard folder (its `<family>/<run_id>.json`), or an iterable of records.
+    list), a leaderboard folder (its `<family>/<run_id>.json`) or one family's folder (its
+    `<run_id>.json`), or an iterable of records.
     """
     if isinstance(source, (str, Path)):
         path = Path(source)
-        if path.is_dir():
-            files = sorted(f for f in path.glob("*/*.json") if f.parent.name != SUBMISSIONS_DIR)
-            return [r for f in files for r in _read_json_records(f) if "run_id" in r and "metrics" in r]
+        if path.is_dir():  # one family's folder (<run_id>.json), else the leaderboards folder (<family>/...)
+            def runs_in(files: Iterable[Path]) -> list[dict[str, Any]]:
+                return [r for f in sorted(files) for r in _read_json_records(f) if "run_id" in r and "metrics" in r]
+
+            return runs_in(path.glob("*.json")) or runs_in(f for f in path.glob("*/*.json")
+                                                           if f.parent.name != SUBMISSIONS_DIR)
         if path.suffix == ".json":
             return _read_json_records(path)
         if not path.exists():
