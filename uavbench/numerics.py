@@ -1,4 +1,7 @@
-"""Pinned float kernels, so that learned runs give the same numbers on every x86-64 machine with AVX2.
+"""Pinned float kernels, so that learned runs give the same numbers on more x86-64 machines with AVX2.
+
+Not on all of them: on an Intel CPU with the Ice Lake AVX-512 extensions, 14 of 34 quick-tier
+cells still differ from the committed ones (docs/protocol.md, "Reproducibility").
 
 By default MKL (torch's BLAS on x86) picks its kernels and their blocking from the CPU it finds,
 and ATen picks AVX2 or AVX-512 kernels: two machines then round differently, the sampled actions
