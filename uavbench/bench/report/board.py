@@ -68,12 +68,16 @@ class Board:
     """The label of the best reference (the registered agent of highest normalized score)."""
     variants: dict[str, list[AgentRow]]
     records: list[dict[str, Any]]
-    """The scored records (not-applicable ones are in `not_applicable`)."""
-    not_applicable: list[tuple[str, str, str]] = field(default_factory=list)
-    """(agent, task id, reason) of every pair the harness did not run because the agent cannot fly it."""
+    """The scored records (not-applicable ones are in `unfit_records`)."""
     unfit_records: list[dict[str, Any]] = field(default_factory=list)
-    """The not-applicable records themselves: written beside the scored ones, so that a leaderboard
-    folder read back as a store still knows which pairs were not run, and why."""
+    """The not-applicable records: written beside the scored ones, so that a leaderboard folder
+    read back as a store still knows which pairs were not run, and why."""
+
+    @property
+    def not_applicable(self) -> list[tuple[str, str, str]]:
+        """(agent, task id, reason) of every pair the harness did not run because the agent cannot fly it."""
+        return sorted({(str(r.get("agent")), str(r.get("task_id")), str(r.get("reason") or ""))
+                       for r in self.unfit_records})
 
     @property
     def slug(self) -> str:
@@ -175,10 +179,8 @@ def build_boards(records: Iterable[Any], *, seed: int = 0) -> dict[str, list[Boa
         if len(task_ids) > 1:
             for task_id in task_ids:
                 variants[task_id], _ = _rows([r for r in recs if str(r.get("task_id")) == task_id], seed)
-        unfit_records = unfit_by_section[(family, protocol, tier)]
-        unfit = sorted({(str(r.get("agent")), str(r.get("task_id")), str(r.get("reason") or ""))
-                        for r in unfit_records})
-        boards[family].append(Board(family, protocol, tier, rows, best, variants, recs, unfit, unfit_records))
+        boards[family].append(Board(family, protocol, tier, rows, best, variants, recs,
+                                    unfit_by_section[(family, protocol, tier)]))
     return dict(boards)
 
 

@@ -107,8 +107,8 @@ def render_leaderboard(
     for family, sections in boards.items():
         family_dir = out / FILE_SAFE.sub("-", family)
         family_dir.mkdir(parents=True, exist_ok=True)
+        # every record of the sections, the not-applicable ones too; superseded runs are dropped
         written += _write_results(family_dir, [r for b in sections for r in (*b.records, *b.unfit_records)])
-        # (drops superseded runs)
         plot_files: dict[str, list[str]] = {}
         if plots:
             for board in sections:
