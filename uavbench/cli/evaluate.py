@@ -43,23 +43,35 @@ def add_evaluate_command(subparsers: Any) -> None:
 
 
 def _recheck(args: argparse.Namespace) -> int:
-    from ..bench.execution.recheck import recheck
+    from ..bench.execution.recheck import recheck, summarize
 
     results = recheck(args.paths, agents=args.agents, per_agent=args.per_agent, tier=args.tier,
                       rtol_learned=args.rtol, workers=args.workers, progress=not args.no_progress,
                       on_start=lambda n: print(f"re-running {n} record(s) into a scratch store ...", file=sys.stderr))
-    head = ["agent", "task", "seed", "tier", "J recorded", "J re-run", "|diff|", "tolerance", "verdict"]
-    rows = [r.row() for r in results]
+    _table(["agent", "task", "seed", "tier", "J recorded", "J re-run", "|diff|", "tolerance", "verdict"],
+           [r.row() for r in results])
+    for r in results:
+        for line in r.problems + r.beyond:
+            note = " (its code or configuration changed since the record)" if not r.same_code else ""
+            print(f"- {line}{note}")
+    verdicts = summarize(results)
+    print("\nPer agent (a learned agent is judged by its mean over the re-runs; docs/protocol.md, Reproducibility):\n")
+    _table(["agent", "task", "tier", "runs", "mean J recorded", "mean J re-run", "|diff|", "tolerance", "verdict"],
+           [v.row() for v in verdicts])
+    for v in verdicts:
+        if v.learned:
+            for problem in v.problems:
+                print(f"- {problem}")
+    failed = [v for v in verdicts if not v.ok and v.same_code]
+    print(f"{len(verdicts) - len(failed)} of {len(verdicts)} agent-task group(s) reproduced (or changed code, said so)",
+          file=sys.stderr)
+    return 1 if failed else 0
+
+
+def _table(head: list[str], rows: list[list[str]]) -> None:
     print("| " + " | ".join(head) + " |\n|" + "---|" * len(head))
     for row in rows:
         print("| " + " | ".join(row) + " |")
-    for r in results:
-        for problem in r.problems:
-            note = " (its code or configuration changed since the record)" if not r.same_code else ""
-            print(f"- {problem}{note}")
-    failed = [r for r in results if not r.ok and r.same_code]
-    print(f"{len(results) - len(failed)} of {len(results)} reproduced (or changed code, said so)", file=sys.stderr)
-    return 1 if failed else 0
 
 
 def add_recheck_command(subparsers: Any) -> None:
@@ -67,15 +79,18 @@ def add_recheck_command(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "recheck", help="re-run committed records (same agent, task, seed, tier) and compare their scores",
         description="Re-compute records of a leaderboard through the harness, into a scratch store, and compare "
-                    "J and the AoI metrics: exactly for agents that do not learn, within --rtol for learned ones "
-                    "(docs/protocol.md, Reproducibility). Exit status 1 if a record whose agent code is unchanged "
-                    "does not reproduce.")
+                    "J and the AoI metrics: every record exactly for agents that do not learn; for a learned agent, "
+                    "its mean over the re-run records of a task and tier within --rtol (one learned run is chaotic "
+                    "in float rounding; docs/protocol.md, Reproducibility). Exit status 1 if an agent whose code is "
+                    "unchanged does not reproduce.")
     p.add_argument("paths", nargs="*", type=Path, default=[Path("leaderboards/paper")],
                    help="record files or folders of them (default: leaderboards/paper)")
     p.add_argument("--agents", nargs="+", default=None, metavar="NAME", help="only these agents")
     p.add_argument("--tier", default=None, help="only records of this tier")
-    p.add_argument("--per-agent", type=int, default=1, help="records re-run per agent (default: 1)")
-    p.add_argument("--rtol", type=float, default=0.05, help="relative tolerance for learned agents (default: 0.05)")
+    p.add_argument("--per-agent", type=int, default=5,
+                   help="records re-run per agent, lowest seed and test task first (default: 5, a seed's test tasks)")
+    p.add_argument("--rtol", type=float, default=0.05,
+                   help="relative tolerance on a learned agent's mean metrics (default: 0.05)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(handler=_recheck)

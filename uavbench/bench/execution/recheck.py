@@ -2,11 +2,16 @@
 
 A leaderboard's records are JSON files (`leaderboards/<family>/*.json`). `recheck` re-computes
 each selected one through the harness, into a scratch results store (the committed records and
-stores are never touched), and compares J and the other final metrics: exactly for an agent
-that does not learn, within `rtol_learned` (relative) for a learned one, the tolerance stated in
-docs/protocol.md "Reproducibility" (float kernels differ across machines). It also says whether
-the agent's code and configuration are still those of the record (its config hash): if not, a
-difference is expected and is reported as such, not as a failure.
+stores are never touched), and compares J and the other final metrics.
+
+- An agent that does not learn must reproduce every record exactly.
+- A learned agent is judged on its mean over the re-run records of one task and tier
+  (`summarize`), within `rtol_learned` (relative). One learned run's J is a chaotic function of
+  float rounding, which differs across CPUs (docs/protocol.md "Reproducibility"), so a single
+  record may move by more; its difference is shown, and counts only through the mean.
+
+It also says whether the agent's code and configuration are still those of the record (its config
+hash): if not, a difference is expected and is reported as such, not as a failure.
 """
 
 from __future__ import annotations
@@ -23,9 +28,10 @@ from ..protocol.planning import plan_cells
 from ..protocol.tiers import get_tier
 from .run import run_protocol
 
-__all__ = ["RecheckResult", "select_records", "recheck_records", "recheck", "LEARNED_RTOL"]
+__all__ = ["RecheckResult", "AgentVerdict", "select_records", "recheck_records", "recheck", "summarize",
+           "LEARNED_RTOL"]
 
-#: Default relative tolerance on the metrics of a learned agent's re-run (docs/protocol.md).
+#: Default relative tolerance on a learned agent's mean metrics over its re-runs (docs/protocol.md).
 LEARNED_RTOL = 0.05
 
 _METRICS = ("J", "time_avg_aoi", "time_max_aoi")
@@ -42,6 +48,9 @@ class RecheckResult:
     """The agent's current code and configuration hash to the record's config hash."""
     rtol: float
     problems: list[str] = field(default_factory=list)
+    """What fails this record: a re-run that did not finish, or a non-learning agent's scores that differ."""
+    beyond: list[str] = field(default_factory=list)
+    """A learned record's metrics that moved by more than `rtol` (judged through the mean, `summarize`)."""
 
     @property
     def ok(self) -> bool:
@@ -57,7 +66,10 @@ class RecheckResult:
     def row(self) -> list[str]:
         r = self.record
         new = "-" if self.rerun is None else f"{_metric(self.rerun, 'J'):,.1f}"
-        verdict = "ok" if self.ok else ("code changed" if not self.same_code else "DIFFERS")
+        if not self.ok:
+            verdict = "code changed" if not self.same_code else "DIFFERS"
+        else:
+            verdict = "beyond tolerance (judged by the mean)" if self.beyond else "ok"
         return [str(r.get("agent")), f"{r.get('task_id')}[{r.get('index')}]", str(r.get("seed")), str(r.get("tier")),
                 f"{_metric(r, 'J'):,.1f}", new, f"{100 * self.rel_diff:.3f} %",
                 f"{100 * self.rtol:g} %", verdict]
@@ -112,17 +124,83 @@ def select_records(paths: Iterable[str | Path], *, agents: Sequence[str] | None 
     return records
 
 
+def _differences(where: str, recorded: dict[str, float], rerun: dict[str, float], rtol: float) -> list[str]:
+    out = []
+    for key in _METRICS:
+        a, b = recorded.get(key, math.nan), rerun.get(key, math.nan)
+        if not (math.isnan(a) and math.isnan(b)) and not abs(a - b) <= rtol * max(abs(a), abs(b)):
+            out.append(f"{where}: {key} {a:,.4f} recorded, {b:,.4f} re-run ({100 * abs(a - b) / max(abs(a), 1e-12):.3f} "
+                       f"% > {100 * rtol:g} %)")
+    return out
+
+
 def _compare(record: dict[str, Any], rerun: dict[str, Any], rtol: float) -> list[str]:
     where = f"{record.get('agent')} on {record.get('task_id')}[{record.get('index')}] seed {record.get('seed')}"
     if rerun.get("status") != "ok":
         return [f"{where}: the re-run {rerun.get('status')}: {rerun.get('reason')}"]
-    problems = []
-    for key in _METRICS:
-        a, b = _metric(record, key), _metric(rerun, key)
-        if not (math.isnan(a) and math.isnan(b)) and not abs(a - b) <= rtol * max(abs(a), abs(b)):
-            problems.append(f"{where}: {key} {a:,.4f} recorded, {b:,.4f} re-run ({100 * abs(a - b) / max(abs(a), 1e-12):.3f} "
-                            f"% > {100 * rtol:g} %)")
-    return problems
+    return _differences(where, {k: _metric(record, k) for k in _METRICS}, {k: _metric(rerun, k) for k in _METRICS}, rtol)
+
+
+@dataclass
+class AgentVerdict:
+    """The re-runs of one agent on one task and tier, judged together (module doc)."""
+
+    agent: str
+    task_id: str
+    tier: str
+    learned: bool
+    same_code: bool
+    """Every re-run record's code and configuration are still those of its record."""
+    rtol: float
+    n: int
+    recorded: dict[str, float]
+    """Mean of each metric over the records that were re-run."""
+    rerun: dict[str, float]
+    """Mean of each metric over their re-runs."""
+    problems: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+    @property
+    def rel_diff(self) -> float:
+        a, b = self.recorded.get("J", math.nan), self.rerun.get("J", math.nan)
+        return abs(a - b) / max(abs(a), 1e-12)
+
+    def row(self) -> list[str]:
+        verdict = "ok" if self.ok else ("code changed" if not self.same_code else "DIFFERS")
+        return [self.agent, self.task_id, self.tier, str(self.n), f"{self.recorded.get('J', math.nan):,.1f}",
+                f"{self.rerun.get('J', math.nan):,.1f}", f"{100 * self.rel_diff:.3f} %",
+                "exact" if not self.learned else f"{100 * self.rtol:g} % of the mean", verdict]
+
+
+def summarize(results: Sequence[RecheckResult]) -> list[AgentVerdict]:
+    """One verdict per (agent, task, tier): a non-learning agent passes if every record reproduced
+    exactly, a learned one if every re-run finished and its mean metrics are within `rtol` of the
+    records' means."""
+    groups: dict[tuple[str, str, str], list[RecheckResult]] = {}
+    for r in results:
+        key = (str(r.record.get("agent")), str(r.record.get("task_id")), str(r.record.get("tier")))
+        groups.setdefault(key, []).append(r)
+    verdicts = []
+    for (agent, task, tier), rs in groups.items():
+        learned, rtol = rs[0].learned, rs[0].rtol
+        finished = [r for r in rs if r.rerun is not None and r.rerun.get("status") == "ok"]
+        recorded = {k: _mean([_metric(r.record, k) for r in finished]) for k in _METRICS}
+        rerun = {k: _mean([_metric(r.rerun, k) for r in finished]) for k in _METRICS}
+        problems = [p for r in rs for p in r.problems] if not learned else \
+            [p for r in rs if r not in finished for p in r.problems]
+        if learned and finished:
+            where = f"{agent} on {task} ({tier}), mean of {len(finished)} run(s)"
+            problems += _differences(where, recorded, rerun, rtol)
+        verdicts.append(AgentVerdict(agent, task, tier, learned, all(r.same_code for r in rs), rtol, len(finished),
+                                     recorded, rerun, problems))
+    return verdicts
+
+
+def _mean(values: Sequence[float]) -> float:
+    return sum(values) / len(values) if values else math.nan
 
 
 def recheck_records(records: Sequence[dict[str, Any]], *, rtol_learned: float = LEARNED_RTOL, workers: int = 1,
@@ -148,11 +226,14 @@ def recheck_records(records: Sequence[dict[str, Any]], *, rtol_learned: float = 
                                              [f"{ref} on {task}[{index}] seed {seed}: could not re-run: {exc}"]))
                 continue
             problems = ["no record came back from the re-run"] if rerun is None else _compare(record, rerun, rtol)
-            results.append(RecheckResult(record, rerun, learned, same, rtol, problems))
+            beyond: list[str] = []
+            if learned and rerun is not None and rerun.get("status") == "ok":
+                problems, beyond = [], problems
+            results.append(RecheckResult(record, rerun, learned, same, rtol, problems, beyond))
     return results
 
 
-def recheck(paths: Sequence[str | Path], *, agents: Sequence[str] | None = None, per_agent: int = 1,
+def recheck(paths: Sequence[str | Path], *, agents: Sequence[str] | None = None, per_agent: int | None = 5,
             tier: str | None = None, rtol_learned: float = LEARNED_RTOL, workers: int = 1, progress: bool = False,
             on_start: Any = None) -> list[RecheckResult]:
     """`uavbench recheck`: select the finished records under `paths` (`select_records`) and re-run them
@@ -160,6 +241,8 @@ def recheck(paths: Sequence[str | Path], *, agents: Sequence[str] | None = None,
     or an empty selection."""
     if not 0 <= rtol_learned < 1:
         raise ValueError(f"--rtol must be in [0, 1), got {rtol_learned}")
+    if per_agent is not None and per_agent < 1:
+        raise ValueError(f"--per-agent must be at least 1, got {per_agent}")
     try:
         records = select_records(paths, agents=agents, per_agent=per_agent, tier=tier)
     except FileNotFoundError as exc:

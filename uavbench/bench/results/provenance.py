@@ -15,7 +15,11 @@ from functools import lru_cache
 from importlib import metadata, resources
 from pathlib import Path
 
-__all__ = ["manifest_hash", "package_versions", "git_commit", "utc_now"]
+__all__ = ["manifest_hash", "package_versions", "cpu_description", "git_commit", "utc_now"]
+
+#: The CPU features named in a record's `versions.cpu`: those whose presence changes which float
+#: kernels libraries may pick (docs/protocol.md, "Reproducibility").
+_KERNEL_FLAGS = ("avx2", "fma", "avx512f", "avx512vbmi", "avx512_vnni", "avx512_bf16", "amx_tile")
 
 
 @lru_cache(maxsize=1)
@@ -48,7 +52,32 @@ def package_versions() -> dict[str, str]:
     kernels = ",".join(f"{k}={os.environ[k]}" for k in PINNED if os.environ.get(k))
     if kernels:
         out["float_kernels"] = kernels  # the pinned float kernels (uavbench/numerics.py)
+    cpu = cpu_description()
+    if cpu:
+        out["cpu"] = cpu  # a learned run's J is a function of it too (docs/protocol.md, "Reproducibility")
     return out
+
+
+@lru_cache(maxsize=1)
+def cpu_description(cpuinfo: str = "/proc/cpuinfo") -> str:
+    """The CPU's model name and which of `_KERNEL_FLAGS` it has, read from `cpuinfo` ("" where unreadable)."""
+    model, flags = "", set()
+    try:
+        with open(cpuinfo, encoding="utf-8", errors="replace") as fh:
+            for line in fh:
+                key, _, value = line.partition(":")
+                key = key.strip()
+                if key == "model name" and not model:
+                    model = " ".join(value.split())
+                elif key == "flags" and not flags:
+                    flags = set(value.split())
+                if model and flags:
+                    break
+    except OSError:
+        return ""
+    model = model or platform.processor() or platform.machine()
+    present = [f for f in _KERNEL_FLAGS if f in flags]
+    return f"{model} [{' '.join(present)}]" if present else model
 
 
 @lru_cache(maxsize=1)
