@@ -189,8 +189,7 @@ def summarize(results: Sequence[RecheckResult]) -> list[AgentVerdict]:
         finished = [r for r in rs if r.rerun is not None and r.rerun.get("status") == "ok"]
         recorded = {k: _mean([_metric(r.record, k) for r in finished]) for k in _METRICS}
         rerun = {k: _mean([_metric(r.rerun, k) for r in finished]) for k in _METRICS}
-        problems = [p for r in rs for p in r.problems] if not learned else \
-            [p for r in rs if r not in finished for p in r.problems]
+        problems = [p for r in rs for p in r.problems]  # a learned record's own differences are in `beyond`
         if learned and finished:
             where = f"{agent} on {task} ({tier}), mean of {len(finished)} run(s)"
             problems += _differences(where, recorded, rerun, rtol)
