@@ -17,7 +17,8 @@ def test_the_shipped_families_axes():
     assert grid.field == "cells_per_side" and "N varies with it" in grid.label
     assert grid.values["uavbench/grid-30x30-v0"] == 30.0
     fleet = family_axis("fleet")
-    assert fleet.field == "n_uavs" and sorted(fleet.values.values()) == [1.0, 2.0, 4.0]
+    assert fleet.field == "n_uavs" and sorted(set(fleet.values.values())) == [1.0, 2.0, 4.0]
+    assert fleet.values["uavbench/fleet-k4-v1"] == fleet.values["uavbench/fleet-k4-v0"] == 4.0  # v1 sits with v0
     disaster = family_axis("disaster")
     assert disaster.ordinal and list(disaster.ticks.values()) == ["mild", "moderate", "severe"]
     assert family_axis("no-such-family") is None

@@ -15,11 +15,15 @@ the agent's `obs_mode` ("paper": the paper's state vector; "grid": a (6, C, C) i
 (`context.ready`, (B, K) bool) decide; the actions of busy UAVs are ignored, so an agent may
 fill them with anything in 0..3.
 
-Privileged agents (`privileged = True`, the non-learning references) may also read the world
-through `context.world`: the task's sensor map, the parameters, and read-only views of the
+Every agent may read `context.knowledge` (`uavbench.core.belief.KnowledgeView`): what the
+operator knows besides the observations: the clock, the UAVs' cells, the sensors' generation
+times, the deployment map and the belief built from it by sensing (under the v1 tasks' "discover"
+information model it is the pre-disaster map corrected where the UAVs hovered; under v0 the true
+map). Privileged agents (`privileged = True`, the oracle references) may also read the world
+through `context.world`: the true sensor map, the parameters, and read-only views of the
 simulator's state. They are labelled "privileged: knows the sensor map" on every leaderboard.
-Learned agents see observations only; `context.world` raises for them. No agent can change
-the simulator: it acts through its actions alone.
+`context.world` raises for every other agent, and a non-privileged agent's context holds no
+reference to the simulator. No agent can change the simulator: it acts through its actions alone.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from typing import Any, Callable, ClassVar, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from ..core.belief import KnowledgeView
 from ..core.dynamics import BatchedSim
 from ..core.layout import Layout
 from ..core.params import SystemParams
@@ -129,21 +134,46 @@ class AgentContext:
     task_id: str | None = None
     """The task's registered id, when the batch runs one (None for a raw layout)."""
     _sim: BatchedSim | None = field(default=None, repr=False)
+    """The simulator, held for privileged agents only."""
     _privileged: bool = field(default=False, repr=False)
+    _knowledge: KnowledgeView | None = field(default=None, repr=False)
 
     @classmethod
-    def from_sim(cls, sim: BatchedSim, *, privileged: bool, obs_mode: str = "paper", seed: int | None = 0,
+    def from_sim(cls, sim: Any, *, privileged: bool, obs_mode: str = "paper", seed: int | None = 0,
                  task_id: str | None = None) -> "AgentContext":
-        """The context of an agent driving `sim` (what a harness builds; `seed` seeds `rng`)."""
+        """The context of an agent driving `sim` (what a harness builds; `seed` seeds `rng`).
+
+        `sim` is a `BatchedSim` or anything with its `n_envs`, `n_uavs` and `knowledge()`; only a
+        privileged agent's context keeps a reference to it.
+        """
         return cls(n_envs=sim.n_envs, n_uavs=sim.n_uavs, obs_mode=obs_mode, rng=np.random.default_rng(seed),
-                   task_id=task_id, _sim=sim, _privileged=bool(privileged))
+                   task_id=task_id, _sim=sim if privileged else None, _privileged=bool(privileged),
+                   _knowledge=sim.knowledge())
+
+    @classmethod
+    def from_env(cls, env: Any, *, obs_mode: str | None = None, seed: int | None = 0) -> "AgentContext":
+        """A non-privileged context over an env of uavbench (parallel, single or vector; metered ones too),
+        for agents that drive an env themselves in `pretrain` or `adapt` with their own `act`."""
+        base = getattr(env, "unwrapped", env)
+        knowledge = base.knowledge
+        scenario = base.scenario
+        return cls(n_envs=knowledge.n_envs, n_uavs=knowledge.n_uavs,
+                   obs_mode=scenario.obs_mode if obs_mode is None else obs_mode, rng=np.random.default_rng(seed),
+                   task_id=scenario.task_id, _knowledge=knowledge)
 
     @property
     def ready(self) -> NDArray[np.bool_]:
         """(B, K) the UAVs that decide at this epoch (the others' actions are ignored)."""
-        if self._sim is None:
+        if self._knowledge is None:
             return np.ones((self.n_envs, self.n_uavs), dtype=bool)
-        return _read_only(self._sim.ready)
+        return self._knowledge.ready
+
+    @property
+    def knowledge(self) -> KnowledgeView:
+        """What every agent may know besides its observations (see the module doc); raises without a simulator."""
+        if self._knowledge is None:
+            raise RuntimeError("this context was built without a simulator: it has no knowledge view")
+        return self._knowledge
 
     @property
     def world(self) -> WorldView:
@@ -202,7 +232,9 @@ class Agent(ABC):
         `env`, with evaluations (`reset`/`act`) in between: each call continues where the
         previous one stopped, and `budget_steps` is this call's allowance (including steps left
         unused by earlier calls). `env` is a metered PettingZoo parallel env of the task's
-        post-disaster layout (`env.unwrapped.scenario` holds its sensor map and parameters);
+        post-disaster layout (`env.unwrapped.scenario` holds the map the agent is given, the true map
+        under v0 and the pre-disaster deployment map under the v1 "discover" model, and its parameters;
+        `env.unwrapped.knowledge` the belief as the UAVs sense; `AgentContext.from_env(env)` a context);
         `env.make(kind="vector", num_envs=B)` makes more envs of it on the same budget. Outside
         the harness `env` may also be a `uavbench.tasks.Task`. `act` must not learn.
         """

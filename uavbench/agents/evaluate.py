@@ -98,17 +98,19 @@ def task_bound(positions: ArrayLike, params: SystemParams, n_uavs: int) -> Bound
     return _bound_cached(pos.tobytes(), pos.shape, params, int(n_uavs))
 
 
-def _resolve(task: str | ArrayLike, split: str, index: int, phase: str, params: SystemParams | None,
-             n_uavs: int | None) -> tuple[NDArray[np.float64], SystemParams, int, str | None]:
-    if isinstance(task, str):
-        from ..tasks import make_task
+def _resolve(task: Any, split: str, index: int, phase: str, params: SystemParams | None,
+             n_uavs: int | None) -> tuple[NDArray[np.float64], SystemParams, int, str | None, NDArray[np.float64] | None]:
+    """(true layout, params, K, task id, prior: the deployment map under the "discover" model, else None)."""
+    from ..tasks import Task, make_task
 
-        spec = make_task(task, split=split, index=index)
+    if isinstance(task, (str, Task)):
+        spec = make_task(task, split=split, index=index) if isinstance(task, str) else task
         positions = spec.layout(phase)
+        prior = np.asarray(spec.before, dtype=np.float64) if spec.information == "discover" else None
         return (np.asarray(positions, dtype=np.float64), spec.params if params is None else params,
-                spec.n_uavs if n_uavs is None else int(n_uavs), spec.task_id)
+                spec.n_uavs if n_uavs is None else int(n_uavs), spec.task_id, prior)
     params = SystemParams() if params is None else params
-    return validate_positions(task, params), params, 1 if n_uavs is None else int(n_uavs), None
+    return validate_positions(task, params), params, 1 if n_uavs is None else int(n_uavs), None, None
 
 
 def evaluate(
@@ -128,7 +130,7 @@ def evaluate(
     """Run `agent` for `episodes` episodes on one task and return the episode metrics.
 
     `task` is a registered task id (with `split`, `index` and `phase` "before"/"after" the
-    disaster) or a raw (N, 2) array of sensor positions in metres (with `params`, default
+    disaster), a `uavbench.tasks.Task` (its own split and index), or a raw (N, 2) array of sensor positions in metres (with `params`, default
     Table I, and `n_uavs`, default 1). `agent` is an `Agent` or a registered name.
     The agent's randomness is `np.random.default_rng(seed)`, handed to it in the context.
     `observe(sim)`, when given, is called with the simulator after the reset and after every step
@@ -140,8 +142,11 @@ def evaluate(
         raise TypeError(f"agent must be a uavbench Agent or a registered name, got {type(agent).__name__}")
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ValueError(f"episodes must be an int >= 1, got {episodes!r}")
-    positions, params, k, task_id = _resolve(task, split, index, phase, params, n_uavs)
-    sim = BatchedSim([compile_layout(positions, params)] * int(episodes), params, n_uavs=k)
+    positions, params, k, task_id, prior = _resolve(task, split, index, phase, params, n_uavs)
+    if task_id is not None and not isinstance(task, str):
+        split, index = task.split, task.index
+    priors = None if prior is None else [prior] * int(episodes)  # every episode starts from the deployment map
+    sim = BatchedSim([compile_layout(positions, params)] * int(episodes), params, n_uavs=k, priors=priors)
     observer = make_observer(sim, agent.obs_mode)
     context = AgentContext.from_sim(sim, privileged=agent.privileged, obs_mode=agent.obs_mode, seed=seed,
                                     task_id=task_id)

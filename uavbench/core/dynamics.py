@@ -14,7 +14,8 @@ from typing import Callable, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .grid import HANGAR_CELL, neighbour_table
+from .belief import KnowledgeView, SensorBelief
+from .grid import HANGAR_CELL, neighbour_table, validate_positions
 from . import kernel as K
 from .layout import Layout, compile_layout
 from .params import SystemParams
@@ -51,9 +52,14 @@ class BatchedSim:
     sensor layout. Decisions are event-driven: a UAV is *ready* when its previous move has
     ended; `step` applies the actions of ready UAVs only and advances each copy to its next
     decision epoch (the earliest end of a move in progress). With K = 1 every step is one move.
+
+    `priors` (one (N, 2) deployment layout per copy) switches on the "discover" information model:
+    `belief` (core/belief.py) then starts from the priors and learns the true layouts only where
+    the UAVs sense. Without priors the belief is the true map (full information).
     """
 
-    def __init__(self, layouts: Sequence[ArrayLike | Layout], params: SystemParams, n_uavs: int = 1) -> None:
+    def __init__(self, layouts: Sequence[ArrayLike | Layout], params: SystemParams, n_uavs: int = 1, *,
+                 priors: Sequence[ArrayLike] | None = None) -> None:
         if isinstance(n_uavs, bool) or not isinstance(n_uavs, (int, np.integer)):
             raise TypeError(f"n_uavs must be an int, got {type(n_uavs).__name__} {n_uavs!r}")
         if n_uavs < 1:
@@ -67,11 +73,11 @@ class BatchedSim:
         self.cells_per_side = params.cells_per_side
         self.n_cells = params.n_cells
         self._neighbour = neighbour_table(params)
-        self._compile(layouts)
+        self._compile(layouts, priors)
         self._allocate()
 
     # ------------------------------------------------------------------ layouts
-    def _compile(self, layouts: Sequence[ArrayLike | Layout]) -> None:
+    def _compile(self, layouts: Sequence[ArrayLike | Layout], priors: Sequence[ArrayLike] | None) -> None:
         compiled = [lay if isinstance(lay, Layout) else compile_layout(lay, self.params) for lay in layouts]
         n = {lay.n_sensors for lay in compiled}
         if len(n) != 1:
@@ -91,13 +97,26 @@ class BatchedSim:
         )
         self._cell_hover = np.stack([lay.cell_hover for lay in compiled])              # (B, J+1)
         self.cell_count = np.stack([lay.cell_count for lay in compiled])               # (B, J+1)
+        truth_cell = np.stack([lay.sensor_cell for lay in compiled])                    # (B, N)
+        if priors is None:
+            self.belief = SensorBelief([lay.positions for lay in compiled], truth_cell, self.params, "full")
+        else:
+            if len(priors) != self.n_envs:
+                raise ValueError(f"priors holds {len(priors)} layouts, expected one per copy ({self.n_envs})")
+            checked = [validate_positions(p, self.params, name=f"priors[{i}]") for i, p in enumerate(priors)]
+            self.belief = SensorBelief(checked, truth_cell, self.params, "discover")
 
-    def set_layouts(self, layouts: Sequence[ArrayLike | Layout]) -> None:
-        """Replace the layouts (same B and N); takes effect now: call `reset` afterwards."""
+    @property
+    def cell_sensors(self) -> NDArray[np.int64]:
+        """(B, J+1, cmax) the true sensors of each cell in upload order (N = padding); read-only use."""
+        return self._cell_sensors
+
+    def set_layouts(self, layouts: Sequence[ArrayLike | Layout], *, priors: Sequence[ArrayLike] | None = None) -> None:
+        """Replace the layouts (same B and N) and their priors (None: full information); call `reset` afterwards."""
         if len(layouts) != self.n_envs:
             raise ValueError(f"expected {self.n_envs} layouts, got {len(layouts)}")
         n_before = self.n_sensors
-        self._compile(layouts)
+        self._compile(layouts, priors)
         if self.n_sensors != n_before:
             raise ValueError(f"layouts must keep N = {n_before} sensors, got {self.n_sensors}")
         self._allocate()
@@ -170,6 +189,14 @@ class BatchedSim:
         self.uav_cell[m] = HANGAR_CELL
         self.move_collect[m] = self.n_cells
         self.ready[m] = True
+        self.belief.reset(None if mask is None else m)
+
+    def knowledge(self) -> KnowledgeView:
+        """What an agent may know of the copies (live read-only views; no simulator, no true layouts)."""
+        bel = self.belief
+        return KnowledgeView(self.params, t=self.t, uav_cell=self.uav_cell, ready=self.ready, gen_time=self.gen_time,
+                             prior=bel.prior, prior_cell=bel.prior_cell, sensor_cell=bel.cell, sensed=bel.sensed,
+                             information=bel.information)
 
     # ------------------------------------------------------------------ metrics
     @property
@@ -242,5 +269,6 @@ class BatchedSim:
         )
         if not stepped:
             self._refuse()
+        self.belief.sense(self.uav_cell, self.ready, self._oob_out)
         return self._result
 

@@ -18,6 +18,10 @@ Grid mode, per UAV k, shape (6, C, C) indexed [channel, row (y), col (x)], row 0
     4: number of other UAVs at each cell
     5: remaining time / T, everywhere
 Its size does not depend on N, so one network can serve every sensor density.
+Channels 0-2 show the *belief* (core/belief.py): under full information (v0) that is the true
+map; under the "discover" model (v1) a sensor counts in the cell the belief puts it in (its prior
+cell until a UAV senses otherwise) and a lost sensor (location unknown) counts in no cell. The
+paper observation holds no positions, so it is the same under both models.
 """
 
 from __future__ import annotations
@@ -128,8 +132,11 @@ class GridObserver:
 
     def __call__(self) -> NDArray[np.float32]:
         sim = self.sim
-        _write_grid_obs(sim.t, sim.gen_time, sim._cell_sensors, self._count, sim.uav_cell, sim.params.horizon_s,
-                        self._buf.reshape(sim.n_envs, sim.n_uavs, len(GRID_CHANNELS), sim.n_cells))
+        out = self._buf.reshape(sim.n_envs, sim.n_uavs, len(GRID_CHANNELS), sim.n_cells)
+        if sim.belief.full:
+            _write_grid_obs(sim.t, sim.gen_time, sim.cell_sensors, self._count, sim.uav_cell, sim.params.horizon_s, out)
+        else:
+            _write_grid_obs_belief(sim.t, sim.gen_time, sim.belief.cell, sim.uav_cell, sim.params.horizon_s, out)
         return self._buf
 
 
@@ -156,6 +163,44 @@ def _write_grid_obs(t, gen_time, cell_sensors, count, uav_cell, horizon, out):
                 out[b, k, 0, j] = mean
                 out[b, k, 1, j] = top
                 out[b, k, 2, j] = count[b, j]
+                out[b, k, 3, j] = 0.0
+                out[b, k, 4, j] = 0.0
+                out[b, k, 5, j] = remaining
+        for k in range(n_uavs):
+            out[b, k, 3, uav_cell[b, k]] = 1.0
+            for other in range(n_uavs):
+                if other != k:
+                    out[b, k, 4, uav_cell[b, other]] += 1.0
+
+
+@njit(cache=True, nogil=True)
+def _write_grid_obs_belief(t, gen_time, belief_cell, uav_cell, horizon, out):
+    """Fill out (B, K, 6, J) as `_write_grid_obs`, each sensor counted in its believed cell (none when lost)."""
+    n_envs, n_uavs, _, n_cells = out.shape
+    n_sensors = belief_cell.shape[1]
+    inv_t = 1.0 / horizon
+    total = np.zeros(n_cells)
+    top = np.zeros(n_cells)
+    count = np.zeros(n_cells)
+    for b in range(n_envs):
+        total[:] = 0.0
+        top[:] = 0.0
+        count[:] = 0.0
+        for i in range(n_sensors):
+            j = belief_cell[b, i]
+            if j < n_cells:
+                age = (t[b] - gen_time[b, i]) * inv_t
+                total[j] += age
+                count[j] += 1.0
+                if age > top[j]:
+                    top[j] = age
+        remaining = max(horizon - t[b], 0.0) * inv_t
+        for j in range(n_cells):
+            mean = total[j] / max(count[j], 1.0)
+            for k in range(n_uavs):
+                out[b, k, 0, j] = mean
+                out[b, k, 1, j] = top[j]
+                out[b, k, 2, j] = count[j]
                 out[b, k, 3, j] = 0.0
                 out[b, k, 4, j] = 0.0
                 out[b, k, 5, j] = remaining

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..core.belief import check_information
 from ..core.grid import validate_positions
 from ..core.layout import random_positions
 from ..core.observe import OBS_MODES
@@ -23,7 +24,12 @@ RENDER_MODES: tuple[str, ...] = ("rgb_array", "human")
 
 @dataclass(frozen=True)
 class Scenario:
-    """A sensor map, the system parameters, the fleet size and how the env shows itself."""
+    """A sensor map, the system parameters, the fleet size and how the env shows itself.
+
+    Under the "discover" information model (`prior` given) `positions` is the true map the
+    simulator flies and `prior` the deployment map an agent is given; an env hands agents
+    `public()`, whose `positions` are the prior. Under "full" information the two are the same.
+    """
 
     positions: NDArray[np.float64]
     params: SystemParams
@@ -31,6 +37,19 @@ class Scenario:
     obs_mode: str
     render_mode: str | None
     task_id: str | None = None
+    prior: NDArray[np.float64] | None = None
+    """The deployment map agents are given ("discover" model), None under full information."""
+
+    @property
+    def information(self) -> str:
+        """"discover" when the env hides the true map behind a prior, else "full"."""
+        return "full" if self.prior is None else "discover"
+
+    def public(self) -> "Scenario":
+        """What an agent may read: itself under full information, else the prior in place of the true map."""
+        if self.prior is None:
+            return self
+        return Scenario(self.prior, self.params, self.n_uavs, self.obs_mode, self.render_mode, self.task_id, self.prior)
 
 
 def resolve_scenario(
@@ -46,6 +65,8 @@ def resolve_scenario(
     split: str = "test",
     index: int = 0,
     phase: str = "after",
+    prior_positions: ArrayLike | None = None,
+    information: str | None = None,
     **param_overrides: Any,
 ) -> Scenario:
     """Build the scenario from either a registered task, explicit positions, or a seeded random map.
@@ -54,7 +75,14 @@ def resolve_scenario(
     (what `make_task` returns; its own split and index). Random placement (the paper's: N sensors
     uniform over the area) is used when neither `task` nor `sensor_positions` is given; it draws from `seed` (default 0) once, so the map is fixed
     for the life of the env. Keyword overrides of `SystemParams` fields are applied last.
+
+    The information model (docs/model.md): a task's own (`information="discover"` for the v1
+    ids: the prior is its pre-disaster layout); `information="full"` or `"discover"` overrides it
+    (e.g. a v0 task flown under discovery). With a map of your own, `prior_positions` (N, 2) is
+    the deployment map agents are given and switches on discovery.
     """
+    if information is not None:
+        check_information(information)
     if obs_mode not in OBS_MODES:
         raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {obs_mode!r}")
     if render_mode is not None and render_mode not in RENDER_MODES:
@@ -75,6 +103,10 @@ def resolve_scenario(
             raise TypeError(f"task must be a task id (str) or a uavbench.tasks.Task, got {type(task).__name__}")
         task_id = spec.task_id
         positions = spec.layout(phase)
+        if prior_positions is not None:
+            raise TypeError("prior_positions is for a map of your own: a task's prior is its pre-disaster layout")
+        if (spec.information if information is None else information) == "discover":
+            prior_positions = spec.before
         base = spec.params if params is None else params
         if n_uavs is None:
             n_uavs = spec.n_uavs
@@ -94,7 +126,17 @@ def resolve_scenario(
             positions = random_positions(120 if n_sensors is None else n_sensors, resolved, rng)
     else:
         positions = validate_positions(positions, resolved)
+    prior = None
+    if information == "discover" and prior_positions is None:
+        raise TypeError("information='discover' on a map of your own needs prior_positions (the deployment map)")
+    if prior_positions is not None and information != "full":
+        prior = validate_positions(prior_positions, resolved, name="prior_positions")
+        if prior.shape != positions.shape:
+            raise ValueError(f"prior_positions has shape {prior.shape}, the sensor map {positions.shape}: "
+                             "the prior must place the same N sensors")
+        prior = np.array(prior, dtype=np.float64)
+        prior.setflags(write=False)
     n_uavs = 1 if n_uavs is None else n_uavs
     if isinstance(n_uavs, bool) or not isinstance(n_uavs, (int, np.integer)) or n_uavs < 1:
         raise ValueError(f"n_uavs must be an int >= 1, got {n_uavs!r}")
-    return Scenario(np.array(positions, dtype=np.float64), resolved, int(n_uavs), obs_mode, render_mode, task_id)
+    return Scenario(np.array(positions, dtype=np.float64), resolved, int(n_uavs), obs_mode, render_mode, task_id, prior)

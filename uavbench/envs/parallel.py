@@ -10,7 +10,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
 from .config import resolve_scenario
-from .session import SimSession, check_action
+from .session import SimSession, check_action, hidden_sim
 
 __all__ = ["AoIParallelEnv", "parallel_env", "env", "raw_env", "ENV_NAME"]
 
@@ -60,8 +60,15 @@ class AoIParallelEnv(ParallelEnv):
     `obs_mode="paper"`, `render_mode=None`, `flat_info=False`, or `task=ID, split="test", index=0,
     phase="after"` for a registered task.
 
+    ## Information model
+    With a `-v1` task (or `prior_positions=`), the "discover" model of docs/model.md: the grid
+    observation's sensor counts and AoI channels show the belief (the pre-disaster deployment map,
+    corrected in every cell a UAV has hovered over this episode), `scenario.positions` is that
+    deployment map, `sim` is refused, and `knowledge` says what an agent may know. Every
+    `reset` starts again from the deployment map. The paper observation holds no positions.
+
     ## Version history
-    v0: initial release.
+    v0: initial release. v1 task ids: the "discover" information model on the same tasks.
     """
 
     metadata = {"name": ENV_NAME, "render_modes": ["rgb_array", "human"], "is_parallelizable": True, "render_fps": 8}
@@ -71,7 +78,7 @@ class AoIParallelEnv(ParallelEnv):
             raise TypeError(f"flat_info must be a bool, got {type(flat_info).__name__} {flat_info!r}")
         self.flat_info = flat_info
         scenario = resolve_scenario(**kwargs)
-        self.scenario = scenario
+        self.scenario = scenario.public()
         self.params = scenario.params
         self.render_mode = scenario.render_mode
         self._session = SimSession(scenario, trail_length=trail_length)
@@ -85,8 +92,15 @@ class AoIParallelEnv(ParallelEnv):
 
     @property
     def sim(self):
-        """The underlying `BatchedSim` (B = 1); read it, never write it."""
-        return self._session.sim
+        """The underlying `BatchedSim` (B = 1); read it, never write it. Under the "discover" information
+        model it holds the true map, so it is not handed out: read `knowledge` instead."""
+        return hidden_sim(self._session.sim, self._session.scenario)
+
+    @property
+    def knowledge(self):
+        """What an agent may know now (`uavbench.core.belief.KnowledgeView`, B = 1): the clock, the UAVs,
+        the sensors' generation times, the deployment map and the belief."""
+        return self._session.sim.knowledge()
 
     def observation_space(self, agent: str) -> spaces.Box:
         return self._observation_spaces[agent]

@@ -17,7 +17,8 @@ from ..core.observe import make_observer
 from .config import Scenario
 from .render import FrameRenderer, save_trajectory_png
 
-__all__ = ["SimSession", "episode_stats", "check_action", "PLACEHOLDER_ACTION", "EPISODE_PREFIX"]
+__all__ = ["SimSession", "episode_stats", "check_action", "hidden_sim", "HiddenMapError", "PLACEHOLDER_ACTION",
+           "EPISODE_PREFIX"]
 
 #: The one action a busy UAV's `action_mask` allows. The env ignores a busy UAV's action whatever it
 #: is; a mask with one allowed entry (not all zeros) keeps masked policies (TorchRL, BenchMARL,
@@ -55,6 +56,21 @@ def check_action(action: Any, who: str) -> int:
     return int(action)
 
 
+class HiddenMapError(PermissionError):
+    """Raised when code asks an env of the "discover" information model for its simulator (the true map)."""
+
+
+def hidden_sim(sim: BatchedSim, scenario: Scenario) -> BatchedSim:
+    """`sim`, unless the scenario hides its true map ("discover"): then a `HiddenMapError` saying what to read."""
+    if scenario.prior is not None:
+        raise HiddenMapError(
+            "this env runs the 'discover' information model: its simulator holds the true post-disaster map, "
+            "which agents learn only by sensing; read env.knowledge (deployment map, belief, UAVs, generation "
+            "times) or env.episode_stats() instead"
+        )
+    return sim
+
+
 def episode_stats(sim: BatchedSim, b: int = 0) -> dict[str, float | int]:
     """The statistics of copy `b`'s episode so far: objective J, time-averaged AoI, moves."""
     return {
@@ -73,7 +89,8 @@ class SimSession:
 
     def __init__(self, scenario: Scenario, *, trail_length: int | None = 60) -> None:
         self.scenario = scenario
-        self.sim = BatchedSim([scenario.positions], scenario.params, n_uavs=scenario.n_uavs)
+        priors = None if scenario.prior is None else [scenario.prior]
+        self.sim = BatchedSim([scenario.positions], scenario.params, n_uavs=scenario.n_uavs, priors=priors)
         self.observer = make_observer(self.sim, scenario.obs_mode)
         self.trail_length = trail_length
         self.full_path: list[list[int]] = [[] for _ in range(scenario.n_uavs)]

@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .config import resolve_scenario
-from .session import SimSession, check_action
+from .session import SimSession, check_action, hidden_sim
 
 __all__ = ["AoIEnv"]
 
@@ -36,7 +36,7 @@ class AoIEnv(gym.Env):
         scenario = resolve_scenario(n_uavs=1, **kwargs)
         if scenario.n_uavs != 1:
             raise ValueError(f"task {scenario.task_id!r} has {scenario.n_uavs} UAVs: use uavbench.parallel_env for it")
-        self.scenario = scenario
+        self.scenario = scenario.public()
         self.params = scenario.params
         self.render_mode = scenario.render_mode
         self._session = SimSession(scenario, trail_length=trail_length)
@@ -47,8 +47,15 @@ class AoIEnv(gym.Env):
 
     @property
     def sim(self):
-        """The underlying `BatchedSim` (B = 1); read it, never write it."""
-        return self._session.sim
+        """The underlying `BatchedSim` (B = 1); read it, never write it. Under the "discover" information
+        model it holds the true map, so it is not handed out: read `knowledge` instead."""
+        return hidden_sim(self._session.sim, self._session.scenario)
+
+    @property
+    def knowledge(self):
+        """What an agent may know now (`uavbench.core.belief.KnowledgeView`, B = 1): the clock, the UAVs,
+        the sensors' generation times, the deployment map and the belief."""
+        return self._session.sim.knowledge()
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, Sequence
 
 import numpy as np
@@ -14,6 +15,7 @@ from ..core.dynamics import BatchedSim
 from ..core.grid import validate_positions
 from ..core.observe import make_observer
 from .config import resolve_scenario
+from .session import hidden_sim
 
 __all__ = ["AoIVectorEnv"]
 
@@ -33,6 +35,10 @@ class AoIVectorEnv(VectorEnv):
     info are in `infos["final_obs"]` and `infos["final_info"]`, masked by `infos["_final_obs"]`).
     Episode statistics of a terminated copy are in `infos["episode"]` (arrays masked by
     `infos["_episode"]`). The dynamics are deterministic; `seed` only seeds the action space.
+
+    Information model: a `-v1` task (or `priors`, one deployment map per copy beside `layouts`)
+    runs the "discover" model of docs/model.md, as the scalar envs do: `sim` is refused and
+    `knowledge` shows what agents may know.
     """
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -42,6 +48,7 @@ class AoIVectorEnv(VectorEnv):
         num_envs: int = 1,
         *,
         layouts: Sequence[ArrayLike] | None = None,
+        priors: Sequence[ArrayLike] | None = None,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
         **kwargs: Any,
     ) -> None:
@@ -67,14 +74,21 @@ class AoIVectorEnv(VectorEnv):
             if len(layouts) != num_envs:
                 raise ValueError(f"layouts holds {len(layouts)} maps, expected num_envs = {num_envs}")
             maps = [validate_positions(lay, scenario.params, name=f"layouts[{i}]") for i, lay in enumerate(layouts)]
+            if priors is not None and len(priors) != num_envs:
+                raise ValueError(f"priors holds {len(priors)} maps, expected num_envs = {num_envs}")
+            prior_maps = None if priors is None else list(priors)
         else:
+            if priors is not None:
+                raise TypeError("priors=... goes with layouts=...; a task brings its own prior")
             scenario = resolve_scenario(n_uavs=1, **kwargs)
             maps = [scenario.positions] * int(num_envs)
-        self.scenario = scenario
+            prior_maps = None if scenario.prior is None else [scenario.prior] * int(num_envs)
+        self._truth = scenario if prior_maps is None else dataclasses.replace(scenario, prior=np.asarray(prior_maps[0]))
+        self.scenario = self._truth.public()
         self.params = scenario.params
         self.num_envs = int(num_envs)
-        self.sim = BatchedSim(maps, scenario.params, n_uavs=1)
-        self._observer = make_observer(self.sim, scenario.obs_mode)
+        self._sim = BatchedSim(maps, scenario.params, n_uavs=1, priors=prior_maps)
+        self._observer = make_observer(self._sim, scenario.obs_mode)
         low, high = self._observer.low_high()
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
         self.single_action_space = spaces.Discrete(4)
@@ -84,6 +98,16 @@ class AoIVectorEnv(VectorEnv):
         self._actions = np.zeros((self.num_envs, 1), dtype=np.int64)
         self._pending_reset = np.zeros(self.num_envs, dtype=bool)
         self._started = False
+
+    @property
+    def sim(self) -> BatchedSim:
+        """The underlying `BatchedSim`; read it, never write it. Refused under the "discover" model."""
+        return hidden_sim(self._sim, self._truth)
+
+    @property
+    def knowledge(self):
+        """What an agent may know now of every copy (`uavbench.core.belief.KnowledgeView`)."""
+        return self._sim.knowledge()
 
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
         if seed is not None:
@@ -97,7 +121,7 @@ class AoIVectorEnv(VectorEnv):
                 raise ValueError(f"options['reset_mask'] must have shape ({self.num_envs},), got {mask.shape}")
             if not self._started and not mask.all():
                 raise ValueError("the first reset must reset every copy")
-        self.sim.reset(mask)
+        self._sim.reset(mask)
         self._pending_reset[:] = False if mask is None else self._pending_reset & ~mask
         self._started = True
         return self._observer()[:, 0].copy(), {}
@@ -113,7 +137,7 @@ class AoIVectorEnv(VectorEnv):
         if ((a < 0) | (a > 3)).any():
             i = int(np.flatnonzero((a < 0) | (a > 3))[0])
             raise ValueError(f"actions[{i}] must be in 0..3, got {a[i]}")
-        sim = self.sim
+        sim = self._sim
         next_step = self.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
         resetting = self._pending_reset.copy() if next_step else None
         if next_step and resetting.any():
@@ -148,7 +172,7 @@ class AoIVectorEnv(VectorEnv):
 
     def _infos(self, out_of_bounds) -> dict[str, Any]:
         """Per-copy step information as batched arrays (as `AoIEnv`'s info, one entry per copy)."""
-        sim = self.sim
+        sim = self._sim
         every = np.ones(self.num_envs, dtype=bool)
         infos: dict[str, Any] = {
             "t": sim.t.copy(), "dt": sim.dt.copy(), "avg_aoi": sim.avg_aoi, "max_aoi": sim.max_aoi,
@@ -158,7 +182,7 @@ class AoIVectorEnv(VectorEnv):
         return infos
 
     def _episode_stats(self) -> dict[str, Any]:
-        sim = self.sim
+        sim = self._sim
         return {
             "J": sim.objective.copy(),
             "time_avg_aoi": sim.time_avg_aoi.copy(),

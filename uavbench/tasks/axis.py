@@ -13,7 +13,7 @@ the same way.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Sequence
 
 from .types import TaskSpec
@@ -101,5 +101,17 @@ def family_axis(family: str) -> FamilyAxis | None:
 
     for spec in families():
         if spec.family == family:
-            return axis_of_variants(family, list(spec.variants))
+            return _axis_over_versions(family, list(spec.variants))
     return None
+
+
+def _axis_over_versions(family: str, specs: list[TaskSpec]) -> FamilyAxis | None:
+    """The axis of the family's first version's variants; a variant of a later version (e.g. the v1
+    "discover" ids) sits where the variant of the same name does."""
+    first = [s for s in specs if s.version == specs[0].version]
+    axis = axis_of_variants(family, first)
+    if axis is None:
+        return None
+    by_name = {s.variant: axis.values[s.task_id] for s in first}
+    values = {s.task_id: by_name[s.variant] for s in specs if s.variant in by_name}
+    return replace(axis, values=values)

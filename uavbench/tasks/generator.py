@@ -87,4 +87,5 @@ def generate_task(spec: TaskSpec, split: str = "test", index: int = 0) -> Task:
         moved=moved,
         disaster=spec.disaster.model,
         seed=seed,
+        information=spec.information,
     )

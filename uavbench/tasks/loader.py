@@ -17,8 +17,11 @@ The schema (docs/tasks.md has the long form):
     stream = "..."                # optional, default "{family}-{name}"
     disaster = { model = "landslide", fraction_moved = 0.3, displacement_m = 150.0 }
     params = { horizon_s = 1800.0 }          # optional SystemParams overrides
+    information = "discover"      # optional, default "full": the information model (docs/model.md)
     train_seeds = { start = 0, count = 100 }
     test_seeds = { start = 1000000, count = 20 }
+    [versions.1]                  # optional: every variant again, at version 1, with these keys replaced
+    information = "discover"
 
 A variant's key replaces the default's value entirely (tables are not merged). Every error
 is a `TaskFileError` naming the file, the field and what was expected.
@@ -34,6 +37,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ..core.belief import INFORMATION_MODELS
 from ..core.params import SystemParams
 from .disasters import DISASTERS
 from .generator import PLACEMENTS
@@ -52,11 +56,11 @@ __all__ = ["FamilySpec", "TaskFileError", "load_family_file", "parse_family", "t
 _SLUG = re.compile(r"^[a-z0-9][a-z0-9_.x]*$")
 _FAMILY = re.compile(r"^[a-z][a-z0-9_]*$")
 _STREAM = re.compile(r"^[A-Za-z0-9_.:/-]+$")
-_TOP_KEYS = ("family", "version", "description", "defaults", "variants")
+_TOP_KEYS = ("family", "version", "description", "defaults", "variants", "versions")
 _VARIANT_ONLY = ("name", "description", "version")
 _SHARED_KEYS = (
     "n_sensors", "cells_per_side", "cell_side_m", "n_uavs", "placement", "stream",
-    "disaster", "params", "train_seeds", "test_seeds",
+    "disaster", "params", "train_seeds", "test_seeds", "information",
 )
 _REQUIRED = ("n_sensors", "cells_per_side", "cell_side_m", "n_uavs", "disaster", "train_seeds", "test_seeds")
 _GRID_FIELDS = ("area_side_m", "cell_side_m")  # set by cells_per_side and cell_side_m, not by params
@@ -164,13 +168,17 @@ class _Reader:
         return DisasterSpec(model, fraction, displacement, opts)
 
 
-def _variant(r: _Reader, family: str, version: int, defaults: dict, raw: Any, i: int) -> TaskSpec:
+def _variant(r: _Reader, family: str, version: int, defaults: dict, raw: Any, i: int,
+             extra: tuple[int, dict[str, Any]] | None = None) -> TaskSpec:
     where = f"variants[{i}]"
     raw = r.table(raw, where, (*_VARIANT_ONLY, *_SHARED_KEYS))
     name = r.text(raw.get("name"), f"{where}.name", _SLUG, "a name of lower-case letters, digits, '_', '.'")
     where = f"variants[{i}] (name {name!r})"
     merged = {key: (value, f"defaults.{key}") for key, value in defaults.items()}
     merged.update({key: (value, f"{where}.{key}") for key, value in raw.items() if key not in _VARIANT_ONLY})
+    if extra is not None:  # a further version of every variant ([versions.N]): its keys replace the variant's
+        merged.update({key: (value, f"versions.{extra[0]}.{key}") for key, value in extra[1].items()})
+        raw = {**raw, "version": extra[0]}
     for key in _REQUIRED:
         if key not in merged:
             raise r.fail(f"{where}.{key}", "a value (in the variant or in [defaults])")
@@ -213,7 +221,16 @@ def _variant(r: _Reader, family: str, version: int, defaults: dict, raw: Any, i:
         test_seeds=test,
         stream=r.text(get.get("stream", f"{family}-{name}"), at.get("stream", ""), _STREAM, "a non-empty name"),
         source=r.source,
+        information=_information(r, get, at, where),
     )
+
+
+def _information(r: _Reader, get: dict[str, Any], at: dict[str, str], where: str) -> str:
+    value = get.get("information", "full")
+    if value not in INFORMATION_MODELS:
+        raise r.fail(at.get("information", f"{where}.information"), f"one of {', '.join(map(repr, INFORMATION_MODELS))}",
+                     value)
+    return value
 
 
 def parse_family(data: dict[str, Any], source: str) -> FamilySpec:
@@ -228,10 +245,14 @@ def parse_family(data: dict[str, Any], source: str) -> FamilySpec:
     if not isinstance(variants, list) or not variants:
         raise r.fail("variants", "a non-empty array of tables ([[variants]])", variants)
     specs = tuple(_variant(r, family, version, defaults, raw, i) for i, raw in enumerate(variants))
-    names = [s.variant for s in specs]
-    for i, name in enumerate(names):
-        if name in names[:i]:
-            raise r.fail(f"variants[{i}].name", "a name not used by another variant of the family", name)
+    versions = r.table(data.get("versions", {}), "versions", tuple(str(v) for v in range(version + 1, version + 100)))
+    for key, table in sorted(versions.items(), key=lambda kv: int(kv[0])):
+        extra = (int(key), r.table(table, f"versions.{key}", _SHARED_KEYS))
+        specs += tuple(_variant(r, family, version, defaults, raw, i, extra) for i, raw in enumerate(variants))
+    keys = [(s.variant, s.version) for s in specs]
+    for i, key in enumerate(keys):
+        if key in keys[:i]:
+            raise r.fail(f"variants[{i}].name", "a (name, version) not used by another variant of the family", key[0])
     return FamilySpec(family, version, description, specs, source)
 
 

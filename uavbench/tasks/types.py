@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..core.belief import check_information
 from ..core.grid import validate_positions
 from ..core.params import SystemParams
 
@@ -124,6 +125,12 @@ class TaskSpec:
     """Name keying the random stream; variants sharing a stream share layouts for equal seeds."""
     source: str = ""
     """The family file the variant was read from (for messages only)."""
+    information: str = "full"
+    """What a non-privileged agent is told of the layout: "full" (v0: the map it flies) or "discover"
+    (v1: the pre-disaster deployment map, corrected only where its UAVs sense; docs/model.md)."""
+
+    def __post_init__(self) -> None:
+        check_information(self.information)
 
     def seeds(self, split: str) -> SeedRange:
         return self.train_seeds if check_split(split) == "train" else self.test_seeds
@@ -134,6 +141,8 @@ class TaskSpec:
         out["disaster"]["options"] = dict(self.disaster.options)
         out["param_overrides"] = dict(self.param_overrides)
         out["params"] = self.params.to_dict()
+        if out["information"] == "full":  # the v0 default: absent, so that v0 specs hash as they always did
+            del out["information"]
         return out
 
     def score_relevant_dict(self) -> dict[str, Any]:
@@ -167,9 +176,13 @@ class Task:
     """Name of the disaster model ("landslide", "earthquake", "none")."""
     seed: int
     """The seed (from the split's seed range) the generator used."""
+    information: str = "full"
+    """The variant's information model: "full" (v0) or "discover" (v1: an agent is given `before` as
+    its map and learns `after` only by sensing; `dataclasses.replace(task, after=...)` keeps it)."""
 
     def __post_init__(self) -> None:
         check_split(self.split)
+        check_information(self.information)
         before = validate_positions(self.before, self.params, name="Task.before").copy()
         after = validate_positions(self.after, self.params, name="Task.after").copy()
         if before.shape != after.shape:
@@ -203,5 +216,5 @@ class Task:
         return (
             f"Task({self.task_id!r}, split={self.split!r}, index={self.index}, seed={self.seed}, "
             f"N={self.n_sensors}, C={self.params.cells_per_side}, K={self.n_uavs}, "
-            f"disaster={self.disaster!r}, moved={self.moved.size})"
+            f"disaster={self.disaster!r}, moved={self.moved.size}, information={self.information!r})"
         )

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...agents.base import Agent, AgentContext
+from ...core.belief import KnowledgeView
 from ...core.layout import Layout, compile_layout
 from ...core.params import SystemParams
 from ..protocol.budget import BudgetExceeded
@@ -32,31 +33,42 @@ Arrays = dict[str, "np.ndarray | Opaque"]
 
 
 class MirrorSim:
-    """This process's copy of what an `AgentContext` (and a privileged agent's `WorldView`) reads of the
-    harness's evaluation simulator; the harness updates it before every `reset` and `act`."""
+    """This process's copy of what an `AgentContext` (its `KnowledgeView`, and a privileged agent's `WorldView`)
+    reads of the harness's evaluation simulator; the harness updates it before every `reset` and `act`."""
 
-    def __init__(self, n_envs: int, n_uavs: int, layouts: list[Layout] | None = None,
-                 params: SystemParams | None = None) -> None:
+    def __init__(self, n_envs: int, n_uavs: int, params: SystemParams, arrays: Arrays, information: str,
+                 layouts: list[Layout] | None = None) -> None:
         self.n_envs, self.n_uavs = int(n_envs), int(n_uavs)
+        self.params = params
+        self.information = information
+        prior = np.array(arrays["prior"], dtype=np.float64)
+        self.n_sensors = int(prior.shape[1])
+        self.prior = prior
+        self.prior_cell = np.array(arrays["prior_cell"], dtype=np.int64)
         self.ready = np.ones((self.n_envs, self.n_uavs), dtype=bool)
-        if layouts is not None and params is not None:
-            self.layouts, self.params = layouts, params
-            self.n_sensors = layouts[0].n_sensors
-            self.t = np.zeros(self.n_envs)
-            self.uav_cell = np.zeros((self.n_envs, self.n_uavs), dtype=np.int64)
-            self.gen_time = np.zeros((self.n_envs, self.n_sensors))
+        self.t = np.zeros(self.n_envs)
+        self.uav_cell = np.zeros((self.n_envs, self.n_uavs), dtype=np.int64)
+        self.gen_time = np.zeros((self.n_envs, self.n_sensors))
+        self.sensor_cell = np.zeros((self.n_envs, self.n_sensors), dtype=np.int64)
+        self.sensed = np.zeros((self.n_envs, params.n_cells), dtype=bool)
+        if layouts is not None:
+            self.layouts = layouts
+        self.update(arrays)
 
     def update(self, arrays: Arrays) -> None:
         """Copy the state the harness sent into the mirror's arrays (in place: views the agent kept stay live)."""
-        self.ready[...] = arrays["ready"]
-        if hasattr(self, "layouts"):
-            self.t[...] = arrays["t"]
-            self.uav_cell[...] = arrays["uav_cell"]
-            self.gen_time[...] = arrays["gen_time"]
+        for name in ("ready", "t", "uav_cell", "gen_time", "sensor_cell", "sensed"):
+            getattr(self, name)[...] = arrays[name]
 
     def aoi(self) -> NDArray[np.float64]:
         """(B, N) AoI of every sensor now, s (a new array), as `BatchedSim.aoi`."""
         return self.t[:, None] - self.gen_time[:, : self.n_sensors]
+
+    def knowledge(self) -> KnowledgeView:
+        """The `KnowledgeView` of the mirrored arrays, as `BatchedSim.knowledge`."""
+        return KnowledgeView(self.params, t=self.t, uav_cell=self.uav_cell, ready=self.ready, gen_time=self.gen_time,
+                             prior=self.prior, prior_cell=self.prior_cell, sensor_cell=self.sensor_cell,
+                             sensed=self.sensed, information=self.information)
 
 
 def describe(ref: str) -> dict[str, Any]:
@@ -138,17 +150,15 @@ class _Server:
         return {"obs_mode": mode if isinstance(mode, str) else repr(mode)}, None
 
     def reset(self, h: dict[str, Any], a: Arrays) -> tuple[dict[str, Any], Arrays | None]:
-        privileged = bool(h["privileged"])
-        layouts = params = None
-        if privileged:  # the sensor map a privileged agent may read, built here as the harness builds it
-            from ...tasks import make_task
+        from ...tasks import make_task
 
-            task = make_task(str(h["task_id"]), str(h["split"]), int(h["index"]))
-            params = task.params
-            layouts = [compile_layout(np.asarray(task.layout(str(h["phase"])), dtype=np.float64), params)]
+        privileged = bool(h["privileged"])
+        task = make_task(str(h["task_id"]), str(h["split"]), int(h["index"]))
+        layouts = None
+        if privileged:  # the sensor map a privileged agent may read, built here as the harness builds it
+            layouts = [compile_layout(np.asarray(task.layout(str(h["phase"])), dtype=np.float64), task.params)]
             layouts = layouts * int(h["n_envs"])
-        self.mirror = MirrorSim(int(h["n_envs"]), int(h["n_uavs"]), layouts, params)
-        self.mirror.update(a)
+        self.mirror = MirrorSim(int(h["n_envs"]), int(h["n_uavs"]), task.params, a, str(h["information"]), layouts)
         self.obs = None
         self.context = AgentContext.from_sim(self.mirror, privileged=privileged,  # type: ignore[arg-type]
                                              obs_mode=str(h["obs_mode"]), seed=h["seed"], task_id=h.get("task_id"))

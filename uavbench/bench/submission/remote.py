@@ -268,17 +268,20 @@ class RemoteAgent(Agent):
         self.obs_mode = obs_mode
         self.privileged = host.privileged  # type: ignore[misc]
 
-    def _state(self, context: AgentContext) -> dict[str, np.ndarray]:
-        state = {"ready": context.ready}
-        if self.privileged:
-            world = context.world
-            state.update(t=world.t, uav_cell=world.uav_cell, gen_time=world.gen_time)
+    def _state(self, context: AgentContext, first: bool = False) -> dict[str, np.ndarray]:
+        """What the agent's `KnowledgeView` reads (the deployment map too at a reset): never the true map."""
+        know = context.knowledge
+        state = {"ready": know.ready, "t": know.t, "uav_cell": know.uav_cell, "gen_time": know.gen_time,
+                 "sensor_cell": know.sensor_cell, "sensed": know.sensed}
+        if first:
+            state.update(prior=know.prior, prior_cell=know.prior_cell)
         return state
 
     def reset(self, context: AgentContext) -> None:
-        self._host.call("reset", self._state(context), n_envs=context.n_envs, n_uavs=context.n_uavs,
+        self._host.call("reset", self._state(context, first=True), n_envs=context.n_envs, n_uavs=context.n_uavs,
                         obs_mode=context.obs_mode, seed=self._seed, task_id=context.task_id, split="test",
-                        index=self._index, phase="after", privileged=self.privileged)
+                        index=self._index, phase="after", privileged=self.privileged,
+                        information=context.knowledge.information)
 
     def act(self, obs: NDArray[np.float32], context: AgentContext) -> NDArray[np.int64]:
         _, arrays = self._host.call("act", {"obs": obs, **self._state(context)})
