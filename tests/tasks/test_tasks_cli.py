@@ -35,7 +35,7 @@ def test_tasks_show_prints_and_renders(tmp_path, capsys) -> None:
 
 
 def test_tasks_show_bad_input_is_a_clean_error(capsys) -> None:
-    assert main(["tasks", "show", "uavbench/paper-v1", "--no-png"]) == 2
+    assert main(["tasks", "show", "uavbench/paper-v9", "--no-png"]) == 2
     assert "did you mean 'uavbench/paper-v0'" in capsys.readouterr().err
     assert main(["tasks", "show", "uavbench/paper-v0", "--index", "99", "--no-png"]) == 2
     assert "0..19" in capsys.readouterr().err

@@ -89,7 +89,7 @@ def test_task_id_rule() -> None:
         ('horizon_s = 600.0', 'area_side_m = 600.0', "variants[1] (name 'big').params.area_side_m", "one of the keys"),
         ('cell_side_m = 50.0', 'cell_side_m = 80.0', "defaults.cell_side_m",
          "valid system parameters"),
-        ('name = "big"', 'name = "default"', "variants[1].name", "a name not used by another variant"),
+        ('name = "big"', 'name = "default"', "variants[1].name", "a (name, version) not used by another variant"),
         ('name = "big"', 'name = "Big One"', "variants[1].name", "a name of lower-case letters"),
         ('[[variants]]\nname = "default"', '[[variantz]]\nname = "default"', "variantz", "one of the keys"),
     ],

@@ -13,12 +13,19 @@ from uavbench.tasks import Task, list_tasks, make_task, n_tasks, task_spec
 from uavbench.tasks.registry import Registry
 
 REQUIRED_IDS = [
-    "uavbench/paper-v0",
-    *(f"uavbench/density-n{n}-v0" for n in (40, 80, 120, 160, 200)),
-    *(f"uavbench/disaster-{s}-v0" for s in ("mild", "moderate", "severe")),
-    *(f"uavbench/grid-{c}x{c}-v0" for c in (10, 20, 30)),
-    *(f"uavbench/fleet-k{k}-v0" for k in (1, 2, 4)),
+    f"uavbench/{name}-v{version}"
+    for version in (0, 1)  # v1: the same tasks under the "discover" information model
+    for name in ("paper", *(f"density-n{n}" for n in (40, 80, 120, 160, 200)),
+                 *(f"disaster-{s}" for s in ("mild", "moderate", "severe")),
+                 *(f"grid-{c}x{c}" for c in (10, 20, 30)), *(f"fleet-k{k}" for k in (1, 2, 4)))
 ]
+
+
+def test_v1_ids_are_the_v0_tasks_under_discovery() -> None:
+    for task_id in (i for i in REQUIRED_IDS if i.endswith("-v0")):
+        v0, v1 = make_task(task_id, "test", 1), make_task(task_id[:-1] + "1", "test", 1)
+        assert (v0.information, v1.information) == ("full", "discover")
+        assert np.array_equal(v0.before, v1.before) and np.array_equal(v0.after, v1.after)
 
 
 def test_the_catalogue_holds_the_required_ids() -> None:
@@ -70,7 +77,7 @@ def test_task_record() -> None:
         task.layout_hash("later")
     assert [f.name for f in dataclasses.fields(Task)] == [
         "task_id", "family", "variant", "split", "index", "params", "n_uavs", "before", "after", "moved",
-        "disaster", "seed",
+        "disaster", "seed", "information",
     ]
 
 
@@ -84,7 +91,7 @@ def test_task_rejects_positions_outside_the_area() -> None:
 
 def test_unknown_id_suggests_close_matches() -> None:
     with pytest.raises(ValueError, match=r"did you mean 'uavbench/paper-v0'"):
-        make_task("uavbench/paper-v1")
+        make_task("uavbench/paper-v9")
     with pytest.raises(ValueError, match=r"did you mean 'uavbench/disaster-severe-v0'"):
         task_spec("uavbench/disaster-sever-v0")
     with pytest.raises(ValueError, match=r"did you mean 'uavbench/grid-30x30-v0'"):

@@ -10,6 +10,7 @@ docs/agents.md documents the interface and the references; docs/bounds.md the lo
 
 from .base import Agent, AgentContext, NotPrivilegedError, WorldView
 from .bounds import BoundResult, objective_lower_bound
+from .discovery import BeliefGreedyAgent, ReplanTourAgent, StaleTourAgent
 from .evaluate import METRICS, EvalResult, evaluate, task_bound
 from .greedy import GreedyMaxAoIAgent
 from .random_agent import RandomAgent
@@ -21,12 +22,12 @@ __all__ = [
     "register_agent", "list_agents", "make_agent", "agent_spec", "AgentSpec",
     "evaluate", "EvalResult", "METRICS", "task_bound",
     "objective_lower_bound", "BoundResult",
-    "RandomAgent", "GreedyMaxAoIAgent", "TourAgent",
+    "RandomAgent", "GreedyMaxAoIAgent", "TourAgent", "StaleTourAgent", "BeliefGreedyAgent", "ReplanTourAgent",
 ]
 
 
 def _register_references() -> None:
-    for cls in (RandomAgent, GreedyMaxAoIAgent, TourAgent):
+    for cls in (RandomAgent, GreedyMaxAoIAgent, TourAgent, StaleTourAgent, BeliefGreedyAgent, ReplanTourAgent):
         if cls.name not in list_agents():
             register_agent(cls.name, cls)
 

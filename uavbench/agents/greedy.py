@@ -59,15 +59,27 @@ class GreedyMaxAoIAgent(Agent):
     def _cell_signature(self, gen_time: NDArray[np.float64], sensors_of_cell: NDArray[np.int64]) -> float:
         return float(gen_time[sensors_of_cell].sum())
 
+    def view(self, context: AgentContext):
+        """Where the UAVs are, which are ready, the sensors' generation times: the world (privileged)."""
+        return context.world
+
+    def sensor_cells(self, view, b: int) -> NDArray[np.int64]:
+        """(N,) the cell of every sensor of copy `b` the agent plans on (J: unknown): the true map here."""
+        return view.layouts[b].sensor_cell
+
     def _choose(self, b: int, k: int, cur: int, aoi: NDArray[np.float64], world, gen_time) -> None:
-        layout = world.layouts[b]
         c = world.cells_per_side
-        sensor_cell = layout.sensor_cell
+        sensor_cell = self.sensor_cells(world, b)
         others = np.delete(self._target[b], k)
         taken = others[others >= 0]
-        free = ~np.isin(sensor_cell, taken)
+        located = sensor_cell < c * c
+        if not located.any():  # nothing is known to be anywhere: leave the cell and look
+            self._target[b, k] = cur
+            self._signature[b, k] = 0.0
+            return
+        free = ~np.isin(sensor_cell, taken) & located
         if not free.any():
-            free[:] = True
+            free = located
         masked = np.where(free, aoi, -np.inf)
         top = masked >= masked.max() - _TIE_S
         candidates = np.flatnonzero(top)
@@ -80,7 +92,7 @@ class GreedyMaxAoIAgent(Agent):
         self._signature[b, k] = self._cell_signature(gen_time[b], np.flatnonzero(sensor_cell == target))
 
     def act(self, obs: NDArray[np.float32], context: AgentContext) -> NDArray[np.int64]:
-        world = context.world
+        world = self.view(context)
         cur = np.array(world.uav_cell)
         ready = np.array(world.ready)
         gen_time = world.gen_time
@@ -88,7 +100,7 @@ class GreedyMaxAoIAgent(Agent):
         for b, k in zip(*np.nonzero(ready)):
             tgt = self._target[b, k]
             if tgt >= 0:
-                sensors = np.flatnonzero(world.layouts[b].sensor_cell == tgt)
+                sensors = np.flatnonzero(self.sensor_cells(world, b) == tgt)
                 read = self._cell_signature(gen_time[b], sensors) != self._signature[b, k]
                 if cur[b, k] == tgt or read:
                     self._target[b, k] = -1

@@ -109,9 +109,17 @@ class TourAgent(Agent):
         cycle = plan_cycle(layout, params, **self.solver_options)
         return cycle, choose_entries(cycle, layout, params, n_uavs)
 
+    def maps(self, context: AgentContext) -> list[Layout]:
+        """The sensor map of every copy the tour is planned on: the true maps (privileged)."""
+        return list(context.world.layouts)
+
+    def view(self, context: AgentContext):
+        """Where the UAVs are and which are ready: the world (privileged)."""
+        return context.world
+
     def reset(self, context: AgentContext) -> None:
-        world = context.world
-        plans = [self.plan(lay, world.params, context.n_uavs) for lay in world.layouts]
+        view = self.view(context)
+        plans = [self.plan(lay, view.params, context.n_uavs) for lay in self.maps(context)]
         longest = max(cyc.size for cyc, _ in plans)
         self._cycles = np.zeros((context.n_envs, longest), dtype=np.int64)
         self._lengths = np.array([cyc.size for cyc, _ in plans], dtype=np.int64)
@@ -121,7 +129,7 @@ class TourAgent(Agent):
             self._pointer[b] = entries
 
     def act(self, obs: NDArray[np.float32], context: AgentContext) -> NDArray[np.int64]:
-        world = context.world
+        world = self.view(context)
         cur = world.uav_cell
         rows = np.arange(context.n_envs)[:, None]
         waypoint = self._cycles[rows, self._pointer]

@@ -208,6 +208,12 @@ class Task:
             return self.after
         raise ValueError(f"phase must be one of {PHASES}, got {phase!r}")
 
+    @property
+    def agent_layout(self) -> NDArray[np.float64]:
+        """The post-disaster map as an agent is given it: `after` under full information, the deployment
+        map `before` under the "discover" model (the agent learns `after` only by flying)."""
+        return self.after if self.information == "full" else self.before
+
     def layout_hash(self, phase: str) -> str:
         """sha256 hex of the float64 little-endian bytes of the layout rounded to micrometres."""
         return layout_sha256(self.layout(phase))

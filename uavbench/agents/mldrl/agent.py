@@ -171,7 +171,7 @@ class MLDRLAgent(Agent):
         base = getattr(target, "unwrapped", target)
         if hasattr(target, "after") and hasattr(target, "params") and hasattr(target, "layout"):  # a Task
             params = self._params(target)
-            layout = np.asarray(target.after, dtype=np.float64)
+            layout = np.asarray(target.agent_layout, dtype=np.float64)
             make = lambda: AoIVectorEnv(b, layouts=[layout] * b, params=params, obs_mode=mode,  # noqa: E731
                                         autoreset_mode="same_step")
         elif isinstance(base, AoIVectorEnv):

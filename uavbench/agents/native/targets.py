@@ -19,7 +19,7 @@ __all__ = ["layout_params_uavs", "layout_and_params"]
 def layout_params_uavs(target: Any) -> tuple[NDArray[np.float64], SystemParams, int]:
     """The post-disaster layout, parameters and K of a Task, or of a uavbench env's scenario."""
     if hasattr(target, "after") and hasattr(target, "params") and hasattr(target, "layout"):
-        return np.asarray(target.after, dtype=np.float64), target.params, int(getattr(target, "n_uavs", 1))
+        return np.asarray(target.agent_layout, dtype=np.float64), target.params, int(getattr(target, "n_uavs", 1))
     base = getattr(target, "unwrapped", target)
     scenario = getattr(base, "scenario", None)
     if scenario is None:

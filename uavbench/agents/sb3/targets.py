@@ -19,7 +19,7 @@ def resolve_target(target: Any) -> tuple[NDArray[np.float64], SystemParams, int,
     """(layout, params, K, task id) of what `adapt` is given: a `Task` (its post-disaster
     layout) or any uavbench env (its scenario's layout: copy 0's for a multi-layout vector env)."""
     if isinstance(target, Task):
-        return np.asarray(target.after), target.params, target.n_uavs, target.task_id
+        return np.asarray(target.agent_layout), target.params, target.n_uavs, target.task_id
     base = getattr(target, "unwrapped", target)
     scenario = getattr(base, "scenario", None)
     if scenario is None:

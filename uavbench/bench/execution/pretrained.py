@@ -25,7 +25,7 @@ from ..protocol.host import LocalHost
 from ..protocol.job import Job
 from ..protocol.planning import preload_modules
 from ..results.provenance import git_commit, manifest_hash, package_versions, utc_now
-from ..results.records import PROTOCOL
+from ..results.records import protocol_of
 from ..protocol.tiers import get_tier
 
 __all__ = ["PretrainResult", "checkpoint_dir", "pretrain_and_save"]
@@ -103,7 +103,7 @@ def _one(job: Job, out: Path, on_progress, on_start, overwrite: bool) -> Pretrai
     except Exception as exc:
         return PretrainResult(*head, "failed", None, f"save: {type(exc).__name__}: {exc}", used, wall)
     provenance: dict[str, Any] = {
-        "protocol": PROTOCOL, "agent": job.agent_name, "agent_ref": job.agent_ref, "task_id": job.task_id,
+        "protocol": protocol_of(job.task_id), "agent": job.agent_name, "agent_ref": job.agent_ref, "task_id": job.task_id,
         "tier": job.tier, "seed": job.seed, "pretrain_steps_budget": get_tier(job.tier).pretrain_steps,
         "pretrain_steps_used": int(used), "wall_s": round(wall, 1), "created_at": utc_now(), **job.context,
     }

@@ -271,8 +271,7 @@ class EnvFactory(_BudgetReadouts):
         if kind == "parallel":
             if len(tasks) != 1 or (num_envs not in (None, 1)):
                 raise ValueError("kind='parallel' makes an env of one task (num_envs=1); use kind='vector' for batches")
-            env = AoIParallelEnv(sensor_positions=first.layout(phase), params=first.params, n_uavs=first.n_uavs,
-                                 obs_mode=mode, **kwargs)
+            env = AoIParallelEnv(task=first, phase=phase, obs_mode=mode, **kwargs)
             return MeteredParallelEnv(env, self._meter)
         if any(t.n_uavs != 1 for t in tasks):
             raise ValueError(f"kind={kind!r} is single-UAV; task {first.task_id} has K = {first.n_uavs}: "
@@ -280,18 +279,21 @@ class EnvFactory(_BudgetReadouts):
         if kind == "single":
             if len(tasks) != 1 or (num_envs not in (None, 1)):
                 raise ValueError("kind='single' makes an env of one task; use kind='vector' for batches")
-            return MeteredEnv(AoIEnv(sensor_positions=first.layout(phase), params=first.params, obs_mode=mode,
-                                     **kwargs), self._meter)
+            return MeteredEnv(AoIEnv(task=first, phase=phase, obs_mode=mode, **kwargs), self._meter)
         n = len(tasks) if num_envs is None else int(num_envs)
         if any(t.params != first.params for t in tasks):
             raise ValueError("the tasks of one vector env must share their SystemParams (one variant)")
-        layouts = [tasks[i % len(tasks)].layout(phase) for i in range(n)]
-        env = AoIVectorEnv(n, layouts=layouts, params=first.params, obs_mode=mode, **kwargs)
+        chosen = [tasks[i % len(tasks)] for i in range(n)]
+        layouts = [t.layout(phase) for t in chosen]
+        # the information model of the tasks: under "discover" every copy starts from its deployment map
+        priors = [t.before for t in chosen] if any(t.information == "discover" for t in chosen) else None
+        env = AoIVectorEnv(n, layouts=layouts, priors=priors, params=first.params, obs_mode=mode, **kwargs)
         return MeteredVectorEnv(env, self._meter)
 
 
 def adaptation_env(task: Any, meter: StepMeter, obs_mode: str = "paper") -> MeteredParallelEnv:
-    """The env handed to `adapt`: a metered PettingZoo parallel env of `task`'s post-disaster layout.
+    """The env handed to `adapt`: a metered PettingZoo parallel env of `task`'s post-disaster layout, under the
+    task's information model (a v1 task's env shows its pre-disaster map and the belief, never the truth).
 
     `env.make(kind="vector", num_envs=B)` (or "single", "parallel") makes more envs of the same
     layout on the same budget, for agents that adapt on batches.
@@ -302,5 +304,5 @@ def adaptation_env(task: Any, meter: StepMeter, obs_mode: str = "paper") -> Mete
         tasks = [task] * int(num_envs) if kind == "vector" else [task]
         return factory(tasks, "after", kind=kind, num_envs=int(num_envs) if kind == "vector" else None, **kwargs)
 
-    base = AoIParallelEnv(sensor_positions=task.after, params=task.params, n_uavs=task.n_uavs, obs_mode=obs_mode)
+    base = AoIParallelEnv(task=task, phase="after", obs_mode=obs_mode)  # the task's information model holds
     return MeteredParallelEnv(base, meter, more)

@@ -10,7 +10,7 @@ import hashlib
 import json
 from typing import Any
 
-from ..results.records import PROTOCOL, eval_seed
+from ..results.records import eval_seed, protocol_of
 from .tiers import Tier
 
 __all__ = ["cell_config", "config_hash", "run_id_of"]
@@ -26,7 +26,7 @@ def cell_config(*, agent_ref: str, agent_source: str, task_id: str, index: int, 
     commit resumes instead of recomputing (they are recorded in every record).
     """
     return {
-        "protocol": PROTOCOL,
+        "protocol": protocol_of(task_id),
         "agent_ref": agent_ref,
         "agent_source": agent_source,
         "task_id": task_id,

@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from ..results.provenance import utc_now
-from ..results.records import PROTOCOL, RunRecord, eval_seed
+from ..results.records import RunRecord, eval_seed, protocol_of
 from .tiers import get_tier
 
 __all__ = ["Cell", "Job", "cell_record", "failure_record", "DEFAULT_TASK"]
@@ -91,7 +91,7 @@ def cell_record(job: Job, cell: Cell, status: str, reason: str, *, privileged: b
     base.update(J_bound=cell.j_bound, J_random=cell.j_random)
     base.update(metrics or {})
     return RunRecord(
-        protocol=PROTOCOL, run_id=cell.run_id, agent=job.agent_name, agent_ref=job.agent_ref,
+        protocol=protocol_of(job.task_id), run_id=cell.run_id, agent=job.agent_name, agent_ref=job.agent_ref,
         privileged=job.privileged if privileged is None else bool(privileged),
         task_id=job.task_id, family=family, variant=variant, split="test", index=cell.index, seed=job.seed,
         tier=job.tier, status=status, reason=reason, metrics=base, curve=curve or [], curve_steps_used=curve_used or [],

@@ -19,10 +19,24 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["PROTOCOL", "SCHEMA_VERSION", "STATUSES", "METRIC_KEYS", "RunRecord", "eval_seed"]
+__all__ = ["PROTOCOL", "PROTOCOL_DISCOVER", "protocol_of", "SCHEMA_VERSION", "STATUSES", "METRIC_KEYS", "RunRecord", "eval_seed"]
 
 #: The protocol these records follow (docs/protocol.md); bumped by any change that can change a score.
 PROTOCOL = "uavbench-protocol-v0"
+#: The protocol of the v1 tasks ("discover" information model): the same phases and budgets, but what an
+#: agent is handed (contexts, the adaptation env, env_factory's envs) follows the information model.
+PROTOCOL_DISCOVER = "uavbench-protocol-v1"
+
+
+def protocol_of(task_id: str) -> str:
+    """The protocol a run on `task_id` follows: v1 for a "discover" task, v0 otherwise (unknown ids too)."""
+    from ...tasks import task_spec
+
+    try:
+        information = task_spec(task_id).information
+    except (ValueError, TypeError):
+        return PROTOCOL
+    return PROTOCOL_DISCOVER if information == "discover" else PROTOCOL
 #: Version of the RunRecord JSON schema (bumped by any change of its fields).
 SCHEMA_VERSION = 1
 #: A run is "ok", "failed" (crash, hang, out of memory, bad action) or "violation" (over budget).
