@@ -6,9 +6,10 @@ operator knows (`context.knowledge`: the deployment map and the belief), never o
   * `greedy-belief`: the paper's greedy max-AoI heuristic on the belief: it flies to the believed
     cell of the located sensor with the largest AoI; a lost sensor is found only by chance.
   * `tour-replan`: a tour that replans as its UAVs sense and searches for lost sensors around the
-    cells the prior put them in, widening the search ring each lap that leaves some lost; in
-    `adapt` it flies the task and remembers the map it found, so that later episodes start from it
-    (knowledge across episodes is the agent's own, as the protocol allows; `act` never learns).
+    cells the prior put them in, widening the search ring each lap that leaves some lost. In
+    `adapt` (episodes that are not scored) it explores instead: a tour over every cell not yet
+    sensed, and it remembers the map it found, so that later episodes start from it (knowledge
+    across episodes is the agent's own, as the protocol allows; `act` never learns).
 
 Under full information (v0) the belief is the true map, so `tour-stale` and `tour-replan` fly the
 tour of the true map and `greedy-belief` is the greedy heuristic.
@@ -119,6 +120,7 @@ class ReplanTourAgent(Agent):
         self.final = TourAgent()
         self.memory: dict[bytes, _Memory] = {}
         self._plans: list[_CopyPlan] = []
+        self._exploring = False
 
     def __repr__(self) -> str:
         return (f"ReplanTourAgent(radius={self.radius}, widen={self.widen}, replan_every={self.replan_every}, "
@@ -152,6 +154,8 @@ class ReplanTourAgent(Agent):
         params = know.params
         c, j = params.cells_per_side, params.n_cells
         cell, sensed = self._known(know, b)
+        if self._exploring and not sensed.all():  # adaptation: sense every cell, scores do not count
+            return np.flatnonzero(~sensed), True
         occupied = np.unique(cell[cell < j])
         lost = np.flatnonzero(cell == j)
         if lost.size == 0:
@@ -228,8 +232,8 @@ class ReplanTourAgent(Agent):
         return plan
 
     def adapt(self, env: Any, budget_steps: int) -> dict[str, Any]:
-        """Fly the task (up to `adapt_episodes` episodes, within the budget) while some sensor is lost, and
-        remember the map found; nothing to do once the memory locates every sensor."""
+        """Explore the task (up to `adapt_episodes` episodes, within the budget: a tour of the cells not yet
+        sensed) and remember the map found; nothing to do once every cell is known."""
         base = getattr(env, "unwrapped", env)
         if not hasattr(base, "knowledge"):
             raise TypeError(f"tour-replan adapts on a uavbench env, got {type(env).__name__}")
@@ -237,11 +241,24 @@ class ReplanTourAgent(Agent):
         know = context.knowledge
         key = self._key(know.prior[0])
         used = episodes = 0
+        self._exploring = True
+        try:
+            used, episodes = self._explore(env, context, key, budget_steps)
+        finally:
+            self._exploring = False
+        mem = self.memory.get(key)
+        lost = int((mem.sensor_cell == know.params.n_cells).sum()) if mem is not None else -1
+        unsensed = int((~mem.sensed).sum()) if mem is not None else know.params.n_cells
+        return {"steps": used, "episodes": episodes, "sensors_lost": lost, "cells_unsensed": unsensed}
+
+    def _explore(self, env: Any, context: AgentContext, key: bytes, budget_steps: int) -> tuple[int, int]:
+        know = context.knowledge
+        used = episodes = 0
         for _ in range(self.adapt_episodes):
             mem = self.memory.get(key)
-            if mem is not None and (mem.sensor_cell < know.params.n_cells).all():
+            if mem is not None and mem.sensed.all():
                 break
-            _, infos = env.reset()
+            env.reset()
             self.reset(context)
             agents = list(env.possible_agents)
             while env.agents:
@@ -256,6 +273,4 @@ class ReplanTourAgent(Agent):
             episodes += 1
             if used >= budget_steps:
                 break
-        mem = self.memory.get(key)
-        lost = int((mem.sensor_cell == know.params.n_cells).sum()) if mem is not None else -1
-        return {"steps": used, "episodes": episodes, "sensors_lost": lost}
+        return used, episodes

@@ -43,7 +43,8 @@ def _run(args: argparse.Namespace) -> int:
                 table.append([name, f"{r.ok}/{r.runs}", ci_text(r.J), num_text(r.J_iqm and r.J_iqm.value),
                               num_text(r.gap and r.gap.value, 3), ci_text(r.normalized, 3),
                               num_text(r.zero_shot_J), num_text(r.adapt_auc), poi])
-            print_table(f"{group}: protocol v0, tier {tier.name}, {seeds} seed(s) (J: lower is better; "
+            protocol = "" if "(protocol-" in group else "protocol v0, "
+            print_table(f"{group}: {protocol}tier {tier.name}, {seeds} seed(s) (J: lower is better; "
                         "normalized: 0 = random, 1 = the lower bound)", header, table, [])
         print("* privileged: knows the sensor map.  P(impr.): probability of a lower J than the best reference."
               f"  All CIs: {run.out / 'summary.json'}")
@@ -86,7 +87,7 @@ def add_run_command(subparsers: Any) -> None:
     """`uavbench run`: the protocol on agents and tasks, the leaderboard printed and written."""
     run = subparsers.add_parser(
         "run", help="run the benchmark protocol on agents and tasks, print the leaderboard",
-        description="Pre-train, adapt and evaluate agents on held-out test tasks (protocol v0, docs/protocol.md). "
+        description="Pre-train, adapt and evaluate agents on held-out test tasks (protocol v0; v1 for the discover tasks; docs/protocol.md). "
                     "Finished runs are kept in the store and skipped when the command is run again.")
     add_selection_args(run, "agents: registered names, path/file.py:Class, package.module:Class or entry points "
                              "(default: every registered agent)")

@@ -72,7 +72,7 @@ def test_a_forging_agent_gets_its_true_score(tmp_path, monkeypatch):
 @pytest.mark.parametrize("kind, status, text", [
     ("NoneAgent", "failed", "evaluation (zero-shot): ValueError: actions must have shape (B, K) = (2, 1), got ()"),
     ("HugeReplyAgent", "failed", "protocol: the agent's process sent a bad message: a message of 24000000 bytes"),
-    ("SimPeekingAgent", "failed", "AttributeError: 'MirrorSim' object has no attribute 'gen_time'"),
+    ("SimPeekingAgent", "failed", "AttributeError: 'NoneType' object has no attribute 'gen_time'"),  # no simulator at all
 ])
 def test_bad_replies_during_the_harness_evaluation(kind, status, text, tmp_path):
     (rec,) = _split(f"{AGENTS}:{kind}", tmp_path)

@@ -189,11 +189,15 @@ class NativeAgent(Agent):
         """PPO on the new task's layout within `budget_steps` more env steps; returns this call's iterations.
 
         The first call on a task starts from the pre-trained policy; later calls on the same
-        task continue (same optimiser state). Unused budget of a call is not carried over.
+        task continue (same optimiser state). Unused budget of a call is not carried over. Under
+        the "discover" information model (a v1 task) it does not adapt: its trainer steps a
+        simulator of its own, which it cannot build without the true map (docs/model.md).
         """
         layout, params, n_uavs = layout_params_uavs(env)
         self._set_uavs({n_uavs})
         if not self.config.adapt or budget_steps < params.max_decisions * n_uavs:
+            return []
+        if _hides_its_map(env):  # the native trainer rolls out a simulator of its own, which needs the true map
             return []
         self._ensure_net(params, len(layout))
         key = layout.tobytes()
@@ -370,3 +374,11 @@ class FleetCellPickAgent(NativeAgent):
 _AGENT_CLASSES: dict[str, type[NativeAgent]] = {
     cls.name: cls for cls in (NativeAgent, CellPickRLAgent, NativePPOAgent, FleetCellPickAgent)
 }
+
+
+def _hides_its_map(target: Any) -> bool:
+    """Whether `target` is an env (or a Task) of the "discover" information model."""
+    if getattr(target, "information", "full") == "discover":  # a Task
+        return True
+    scenario = getattr(getattr(target, "unwrapped", target), "scenario", None)
+    return getattr(scenario, "information", "full") == "discover"

@@ -36,7 +36,7 @@ from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from .config import ALGOS, SB3Config, load_config
 from .fleet import ReadyMaskedPolicy
 from .models import ACTIVATIONS, arch_kwargs, make_model, standalone_policy
-from .targets import check_budget, meters_budget, resolve_target, target_key, training_summary
+from .targets import discover_venv, check_budget, meters_budget, resolve_target, target_key, training_summary
 from .vec_env import AoISB3VecEnv
 
 __all__ = ["SB3Agent", "resolve_target", "Evaluation"]
@@ -163,11 +163,12 @@ class SB3Agent(Agent):
 
     # ------------------------------------------------------------------ envs (fleet overrides)
     def _make_env(self, layouts: Sequence[ArrayLike], params: SystemParams, n_uavs: int, n_envs: int,
-                  train_reward: str = "paper"):
+                  train_reward: str = "paper", make_venv: Callable[[int], Any] | None = None):
         if n_uavs != 1:
             raise ValueError(f"{self.name} drives one UAV; this task has K = {n_uavs}: use the parameter-shared "
                              "fleet agents 'ppo-shared' / 'tlppo-shared' (uavbench.agents.sb3.SharedPPOAgent)")
-        return AoISB3VecEnv(layouts, params, n_envs=n_envs, obs_mode=self.obs_mode, train_reward=train_reward)
+        return AoISB3VecEnv(layouts, params, n_envs=n_envs, obs_mode=self.obs_mode, train_reward=train_reward,
+                            make_venv=make_venv)
 
     def _evaluator(self, layout: NDArray[np.float64], params: SystemParams, n_uavs: int) -> Callable[[], Evaluation]:
         """One deterministic episode of the current policy on `layout`: (return, J)."""
@@ -294,7 +295,7 @@ class SB3Agent(Agent):
         key = target_key(layout, params, n_uavs)
         session = self._session
         if session is None or session["key"] != key:
-            session = self._start_session(key, layout, params, n_uavs, task_id, budget, cfg)
+            session = self._start_session(key, layout, params, n_uavs, task_id, budget, cfg, discover_venv(env))
         if curve_points is None:
             curve_points = 0 if meters_budget(env) else int(cfg.own.get("curve_points", 3))
         train_env, model = session["env"], session["model"]
@@ -313,7 +314,7 @@ class SB3Agent(Agent):
         return points
 
     def _start_session(self, key: bytes, layout, params: SystemParams, n_uavs: int, task_id: str | None,
-                       budget: int, cfg: SB3Config) -> dict[str, Any]:
+                       budget: int, cfg: SB3Config, make_venv: Callable[[int], Any] | None = None) -> dict[str, Any]:
         """A new adaptation: its env copies of `layout`, a model initialised as the agent kind says."""
         if self._session is not None:
             self._session["env"].close()
@@ -321,7 +322,7 @@ class SB3Agent(Agent):
         if self.transfer and self._pretrained is None:
             raise RuntimeError(f"{self.name} adapts pre-trained weights: call pretrain() first, or load() a "
                                "pre-trained checkpoint")
-        train_env = self._make_env([layout], params, n_uavs, cfg.n_envs, cfg.own["train_reward"])
+        train_env = self._make_env([layout], params, n_uavs, cfg.n_envs, cfg.own["train_reward"], make_venv)
         obs_shape = self._obs_shape_of(train_env)
         if self.transfer and obs_shape != self._obs_shape:
             train_env.close()

@@ -45,7 +45,10 @@ class SharedPPOAgent(SB3Agent):
         return {**super()._policy_kwargs(cfg), "features_extractor_class": DropReadyFlag}
 
     def _make_env(self, layouts: Sequence[ArrayLike], params: SystemParams, n_uavs: int, n_envs: int,
-                  train_reward: str = "paper"):
+                  train_reward: str = "paper", make_venv: Callable[[int], Any] | None = None):
+        if make_venv is not None:
+            raise NotImplementedError(f"{self.name} builds fleet envs of a known map: it cannot adapt under the "
+                                      "'discover' information model yet (docs/model.md)")
         return FleetSB3VecEnv(layouts, params, n_uavs=n_uavs, n_envs=n_envs, train_reward=train_reward)
 
     def _obs_shape_of(self, env: Any) -> tuple[int, ...]:

@@ -4,7 +4,7 @@ its key, and the env-step budgets they are handed (checked, metered, summarised)
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 from ...core.params import SystemParams
 from ...tasks.types import Task
 
-__all__ = ["resolve_target", "target_key", "meters_budget", "check_budget", "training_summary"]
+__all__ = ["discover_venv", "resolve_target", "target_key", "meters_budget", "check_budget", "training_summary"]
 
 
 def resolve_target(target: Any) -> tuple[NDArray[np.float64], SystemParams, int, str | None]:
@@ -26,6 +26,20 @@ def resolve_target(target: Any) -> tuple[NDArray[np.float64], SystemParams, int,
         raise TypeError(f"adapt() needs a uavbench Task or a uavbench env (AoIEnv, AoIVectorEnv, parallel_env), "
                         f"got {type(target).__name__}")
     return np.asarray(scenario.positions), scenario.params, scenario.n_uavs, scenario.task_id
+
+
+def discover_venv(target: Any) -> Callable[[int], Any] | None:
+    """Under the "discover" information model the agent does not know the map it adapts to, so it cannot
+    build envs of it: it trains on the target's own envs (`target.make`, the harness's adaptation env).
+    None for a full-information target (the agent builds its own envs of the known map)."""
+    base = getattr(target, "unwrapped", target)
+    scenario = getattr(base, "scenario", None)
+    if scenario is None or getattr(scenario, "information", "full") != "discover":
+        return None
+    if not hasattr(target, "make"):
+        raise ValueError("under the 'discover' information model adapt needs the harness's env (env.make builds "
+                         "envs of the hidden map); a bare env of a v1 task cannot be copied without its map")
+    return lambda n: target.make(kind="vector", num_envs=n, autoreset_mode="same_step")
 
 
 def target_key(layout: NDArray[np.float64], params: SystemParams, n_uavs: int) -> bytes:

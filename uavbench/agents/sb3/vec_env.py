@@ -91,7 +91,9 @@ class AoISB3VecEnv(VecEnv):
         n_envs: int | None = None,
         obs_mode: str = "paper",
         train_reward: str = "paper",
+        make_venv: Callable[[int], Any] | None = None,
     ) -> None:
+        self._make_venv = make_venv
         self.pool = LayoutPool(layouts)
         n = len(self.pool) if n_envs is None else int(n_envs)
         if n < 1:
@@ -115,6 +117,9 @@ class AoISB3VecEnv(VecEnv):
 
     def _build(self, block: list[NDArray[np.float64]]) -> None:
         self.current_layouts = block
+        if self._make_venv is not None:  # envs someone else builds (the harness's, under the "discover" model)
+            self.venv = self._make_venv(len(block))
+            return
         self.venv = AoIVectorEnv(len(block), layouts=block, params=self.params, obs_mode=self.obs_mode,
                                  autoreset_mode="same_step")
 

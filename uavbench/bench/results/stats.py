@@ -35,7 +35,7 @@ from typing import Any, Callable, Collection, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .records import RunRecord
+from .records import PROTOCOL, RunRecord
 
 __all__ = ["Interval", "iqm", "mean_of_strata", "stratified_bootstrap", "stratified_bootstrap_ci",
            "probability_of_improvement", "performance_profile", "Profile",
@@ -312,8 +312,9 @@ def summarize(records: Sequence[RunRecord], *, references: Collection[str] | Non
     families, whose J scales differ; the gap and the normalized score are scale-free.
     """
     by_family: dict[str, list[RunRecord]] = {}
-    for rec in records:
-        by_family.setdefault(rec.family, []).append(rec)
+    for rec in records:  # a family's v1 ("discover") runs follow another protocol: a group of their own
+        group = rec.family if rec.protocol == PROTOCOL else f"{rec.family} ({rec.protocol.removeprefix('uavbench-')})"
+        by_family.setdefault(group, []).append(rec)
     rows: list[SummaryRow] = []
     for family in sorted(by_family):
         rows.extend(_group_rows(family, by_family[family], reps=reps, seed=seed, raw_j=True, references=references))
