@@ -1,7 +1,10 @@
 """Does MLDRL adapt faster than the transfer baselines? The paper's claim, read off the harness's records.
 
     PYTHONPATH=. python benchmarks/paper_claims.py [--store runs/results.sqlite] [--family paper]
-        [--tier standard] [--out benchmarks/results/paper_claims_paper_standard.md]
+        [--tier standard] [--protocol uavbench-protocol-v0] [--out benchmarks/results/paper_claims_paper_standard.md]
+
+`--protocol uavbench-protocol-v1` reads the runs on the v1 ("discover") tasks, where a disaster must be
+found by flying: the setting in which the paper's Fig. 2 claim (MLDRL adapts fastest) can show.
 
 For every learned agent: J after adaptation, zero-shot J (before it), the gain J_0 - J, the
 adaptation AUC (mean J over the curve), each as the mean over the family's variants of the mean
@@ -29,7 +32,7 @@ LEARNED = ("cellpick", "mldrl-cell", "cellpick-rl", "ppo-mlp", "mldrl", "tlppo",
            "ppo", "a2c", "dqn", "ppo-shared", "cellpick-fleet")
 #: The meta-learners, each compared with every other learned agent (the paper's claim: MLDRL is best).
 META_LEARNERS = ("mldrl", "mldrl-cell")
-NON_LEARNING = ("tour", "greedy-max-aoi", "random")
+NON_LEARNING = ("tour", "greedy-max-aoi", "random", "tour-stale", "greedy-belief", "tour-replan")
 
 
 def _strata(records, agent: str, metric) -> dict[str, list[float]]:
@@ -66,6 +69,8 @@ def main() -> None:
                                                                    "(e.g. leaderboards)")
     ap.add_argument("--family", default="paper")
     ap.add_argument("--tier", default="standard")
+    ap.add_argument("--protocol", default="uavbench-protocol-v0",
+                    help="uavbench-protocol-v0 (the v0 tasks) or uavbench-protocol-v1 (the v1 'discover' tasks)")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
     if Path(args.store).is_dir():  # a leaderboard folder: its committed records
@@ -78,6 +83,7 @@ def main() -> None:
         store = Store(args.store)
         records = [r for r in store.records(family=args.family, tier=args.tier)]
         store.close()
+    records = [r for r in records if r.protocol == args.protocol]
     metrics = {
         "J": lambda r: r.metrics.get("J"),
         "J0": lambda r: r.metrics.get("zero_shot_J"),
@@ -91,7 +97,7 @@ def main() -> None:
     strata = {a: {m: _strata(records, a, f) for m, f in metrics.items()} for a in agents}
     keys = sorted(strata["mldrl"]["J"])
     runs = {a: sum(len(v) for v in strata[a]["J"].values()) for a in agents}
-    lines = [f"Family `{args.family}`, tier `{args.tier}`, {len(keys)} variant(s): means over variants of the mean "
+    lines = [f"Family `{args.family}`, protocol `{args.protocol}`, tier `{args.tier}`, {len(keys)} variant(s): means over variants of the mean "
              "over their runs (test tasks x seeds), 95 % stratified-bootstrap CIs (strata: variants; resampled: "
              "runs). J lower is better; "
              "gain = zero-shot J - J (higher: more learnt during adaptation); AUC = mean J over the adaptation "

@@ -1,0 +1,59 @@
+"""The references of the "discover" information model: tour-stale, greedy-belief, tour-replan."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+
+from uavbench.agents import evaluate, make_agent
+from uavbench.bench.protocol.budget import StepMeter, adaptation_env, metering
+from uavbench.tasks import make_task
+
+V0, V1 = "uavbench/grid-10x10-v0", "uavbench/grid-10x10-v1"
+
+
+@pytest.mark.parametrize("name", ["tour-stale", "greedy-belief", "tour-replan"])
+def test_they_are_not_privileged(name: str) -> None:
+    assert make_agent(name).privileged is False
+
+
+def test_under_full_information_they_are_the_map_knowing_references() -> None:
+    tour = evaluate(make_agent("tour"), V0, index=0, episodes=1, bound=False).mean("J")
+    greedy = evaluate(make_agent("greedy-max-aoi"), V0, index=0, episodes=1, bound=False).mean("J")
+    assert evaluate(make_agent("tour-stale"), V0, index=0, episodes=1, bound=False).mean("J") == tour
+    assert evaluate(make_agent("greedy-belief"), V0, index=0, episodes=1, bound=False).mean("J") == greedy
+
+
+def _adapted(agent, task_id: str, index: int, budget: int):
+    task = make_task(task_id, "test", index)
+    meter = StepMeter("adapt", budget)
+    with metering(meter):
+        info = agent.adapt(adaptation_env(task, meter), budget)
+    assert meter.used == info["steps"] <= budget
+    return info
+
+
+def test_tour_replan_finds_the_map_in_adaptation_and_flies_the_oracle_tour() -> None:
+    oracle = evaluate(make_agent("tour"), V1, index=2, episodes=1, bound=False).mean("J")
+    agent = make_agent("tour-replan")
+    zero_shot = evaluate(agent, V1, index=2, episodes=2, bound=False).mean("J")
+    info = _adapted(agent, V1, 2, 5_000)
+    assert info["cells_unsensed"] == 0 and info["sensors_lost"] == 0
+    after = evaluate(copy.deepcopy(agent), V1, index=2, episodes=2, bound=False).mean("J")
+    assert after == pytest.approx(oracle, rel=0.01)  # the remembered map: the oracle's cycle
+    assert after < zero_shot
+    assert _adapted(agent, V1, 2, 5_000)["steps"] == 0  # nothing left to explore
+
+
+def test_tour_replan_stops_at_its_budget_and_keeps_what_it_sensed() -> None:
+    agent = make_agent("tour-replan")
+    info = _adapted(agent, V1, 0, 40)
+    assert info["steps"] <= 40 and 0 < info["cells_unsensed"] < 100
+
+
+def test_bad_configuration_is_a_clear_error() -> None:
+    with pytest.raises(ValueError, match="radius must be an int >= 0"):
+        make_agent("tour-replan", radius=-1)
+    with pytest.raises(TypeError, match="adapts on a uavbench env"):
+        make_agent("tour-replan").adapt(object(), 100)
