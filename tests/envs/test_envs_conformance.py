@@ -293,3 +293,37 @@ def test_vector_env_with_own_layouts_matches_scalar_envs():
             o, r, t, _, _ = e.step(int(actions[i]))
             np.testing.assert_array_equal(obs[i], o)
             assert rew[i] == r and term[i] == t
+
+
+# ---------------------------------------------------------------------------- the "discover" model (v1 ids)
+def _discover_kwargs(n_uavs: int) -> dict:
+    """A small map of one's own whose deployment map (prior) differs from the truth."""
+    rng = np.random.default_rng(5)
+    truth = rng.uniform(0, 1000.0, size=(30, 2))
+    prior = truth.copy()
+    prior[:10] = rng.uniform(0, 1000.0, size=(10, 2))
+    return dict(n_uavs=n_uavs, sensor_positions=truth, prior_positions=prior, horizon_s=200.0)
+
+
+@FLEETS
+@MODES
+def test_discover_envs_pass_pettingzoo_checkers(n_uavs, obs_mode):
+    parallel_api_test(uavbench.parallel_env(obs_mode=obs_mode, **_discover_kwargs(n_uavs)), num_cycles=400)
+    api_test(uavbench.env(obs_mode=obs_mode, **_discover_kwargs(n_uavs)), num_cycles=400)
+    seed_test(lambda: uavbench.env(obs_mode=obs_mode, **_discover_kwargs(n_uavs)), num_cycles=300)
+
+
+@MODES
+def test_discover_envs_pass_gymnasium_checkers(obs_mode):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        gym_check_env(uavbench.AoIEnv(obs_mode=obs_mode, **_discover_kwargs(1)), skip_render_check=True)
+        env = gymnasium.make("uavbench/disaster-severe-v1", obs_mode=obs_mode)
+        gym_check_env(env.unwrapped, skip_render_check=True)
+    vec = gymnasium.make_vec("uavbench/AoI-v0", num_envs=3, vectorization_mode="vector_entry_point",
+                             task="uavbench/paper-v1", obs_mode=obs_mode)
+    obs, _ = vec.reset(seed=0)
+    assert vec.observation_space.contains(obs) and vec.unwrapped.scenario.information == "discover"
+    for _ in range(5):
+        obs, *_ = vec.step(vec.action_space.sample())
+    assert vec.observation_space.contains(obs)
