@@ -141,42 +141,51 @@ class GridObserver:
 
 
 @njit(cache=True, nogil=True)
+def _fill_copy(out, b, total, top, count, remaining, uav_cell):
+    """Write copy b's channels from its per-cell AoI sums, maxima and sensor counts (J,)."""
+    n_uavs, n_cells = out.shape[1], out.shape[3]
+    for j in range(n_cells):
+        mean = total[j] / max(count[j], 1.0)
+        for k in range(n_uavs):
+            out[b, k, 0, j] = mean
+            out[b, k, 1, j] = top[j]
+            out[b, k, 2, j] = count[j]
+            out[b, k, 3, j] = 0.0
+            out[b, k, 4, j] = 0.0
+            out[b, k, 5, j] = remaining
+    for k in range(n_uavs):
+        out[b, k, 3, uav_cell[b, k]] = 1.0
+        for other in range(n_uavs):
+            if other != k:
+                out[b, k, 4, uav_cell[b, other]] += 1.0
+
+
+@njit(cache=True, nogil=True)
 def _write_grid_obs(t, gen_time, cell_sensors, count, uav_cell, horizon, out):
-    """Fill out (B, K, 6, J): the grid channels of the module doc, cell by cell."""
-    n_envs, n_uavs, _, n_cells = out.shape
+    """Fill out (B, K, 6, J): the grid channels of the module doc, cell by cell, from the true map."""
+    n_envs, n_cells = out.shape[0], out.shape[3]
     cmax = cell_sensors.shape[2]
     inv_t = 1.0 / horizon
+    total = np.zeros(n_cells)
+    top = np.zeros(n_cells)
     for b in range(n_envs):
-        remaining = max(horizon - t[b], 0.0) * inv_t
         for j in range(n_cells):
-            total = 0.0
-            top = 0.0
+            total[j] = 0.0
+            top[j] = 0.0
             for s in range(cmax):
                 g = gen_time[b, cell_sensors[b, j, s]]
                 if np.isfinite(g):
                     age = (t[b] - g) * inv_t
-                    total += age
-                    if age > top:
-                        top = age
-            mean = total / max(count[b, j], 1.0)
-            for k in range(n_uavs):
-                out[b, k, 0, j] = mean
-                out[b, k, 1, j] = top
-                out[b, k, 2, j] = count[b, j]
-                out[b, k, 3, j] = 0.0
-                out[b, k, 4, j] = 0.0
-                out[b, k, 5, j] = remaining
-        for k in range(n_uavs):
-            out[b, k, 3, uav_cell[b, k]] = 1.0
-            for other in range(n_uavs):
-                if other != k:
-                    out[b, k, 4, uav_cell[b, other]] += 1.0
+                    total[j] += age
+                    if age > top[j]:
+                        top[j] = age
+        _fill_copy(out, b, total, top, count[b], max(horizon - t[b], 0.0) * inv_t, uav_cell)
 
 
 @njit(cache=True, nogil=True)
 def _write_grid_obs_belief(t, gen_time, belief_cell, uav_cell, horizon, out):
     """Fill out (B, K, 6, J) as `_write_grid_obs`, each sensor counted in its believed cell (none when lost)."""
-    n_envs, n_uavs, _, n_cells = out.shape
+    n_envs, n_cells = out.shape[0], out.shape[3]
     n_sensors = belief_cell.shape[1]
     inv_t = 1.0 / horizon
     total = np.zeros(n_cells)
@@ -194,21 +203,7 @@ def _write_grid_obs_belief(t, gen_time, belief_cell, uav_cell, horizon, out):
                 count[j] += 1.0
                 if age > top[j]:
                     top[j] = age
-        remaining = max(horizon - t[b], 0.0) * inv_t
-        for j in range(n_cells):
-            mean = total[j] / max(count[j], 1.0)
-            for k in range(n_uavs):
-                out[b, k, 0, j] = mean
-                out[b, k, 1, j] = top[j]
-                out[b, k, 2, j] = count[j]
-                out[b, k, 3, j] = 0.0
-                out[b, k, 4, j] = 0.0
-                out[b, k, 5, j] = remaining
-        for k in range(n_uavs):
-            out[b, k, 3, uav_cell[b, k]] = 1.0
-            for other in range(n_uavs):
-                if other != k:
-                    out[b, k, 4, uav_cell[b, other]] += 1.0
+        _fill_copy(out, b, total, top, count, max(horizon - t[b], 0.0) * inv_t, uav_cell)
 
 
 def make_observer(sim: BatchedSim, mode: str) -> PaperObserver | GridObserver:
