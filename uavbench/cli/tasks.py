@@ -25,7 +25,7 @@ def _tasks_list(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps([spec.to_dict() for fam in fams for spec in fam.variants], indent=1))
         return 0
-    header = ["id", "N", "cells", "L (m)", "K", "disaster", "params", "train seeds", "test seeds"]
+    header = ["id", "N", "cells", "L (m)", "K", "disaster", "map", "params", "train seeds", "test seeds"]
     rows: list[list[str]] = []
     sections: list[int] = []
     for fam in fams:
@@ -33,11 +33,12 @@ def _tasks_list(args: argparse.Namespace) -> int:
             overrides = ", ".join(f"{k}={v:g}" for k, v in spec.param_overrides) or "Table I"
             rows.append([
                 spec.task_id, str(spec.n_sensors), f"{spec.cells_per_side}x{spec.cells_per_side}",
-                f"{spec.params.area_side_m:g}", str(spec.n_uavs), spec.disaster.describe(), overrides,
+                f"{spec.params.area_side_m:g}", str(spec.n_uavs), spec.disaster.describe(), spec.information, overrides,
                 _seed_text(spec.train_seeds), _seed_text(spec.test_seeds),
             ])
         sections.append(len(rows))
-    title = f"{len(rows)} tasks in {len(fams)} families; seeds [start, stop); K = UAVs"
+    title = (f"{len(rows)} tasks in {len(fams)} families; seeds [start, stop); K = UAVs; map: what agents are given "
+             "(full: the true map, v0; discover: the pre-disaster map, v1)")
     print_table(title, header, rows, sections)
     print()
     for fam in fams:
@@ -60,6 +61,8 @@ def _tasks_show(args: argparse.Namespace) -> int:
         ("sensors", str(task.n_sensors)),
         ("grid", f"{p.cells_per_side} x {p.cells_per_side} cells of {p.cell_side_m:g} m, L = {p.area_side_m:g} m"),
         ("UAVs", str(task.n_uavs)),
+        ("information", "discover: agents get the pre-disaster map, find the new one by flying (docs/model.md)"
+         if spec.information == "discover" else "full: agents get the map they fly"),
         ("disaster", spec.disaster.describe()),
         ("moved", f"{task.moved.size} sensors"
          + (f", {shift.min():.0f}..{shift.max():.0f} m (mean {shift.mean():.0f} m)" if shift.size else "")),
