@@ -6,7 +6,7 @@
 For each agent and v1 variant (the "discover" information model, docs/model.md): the mean over
 its ok runs (test tasks x seeds) of the zero-shot J (before any adaptation), the final J (after
 the whole adaptation budget) and the gain (zero-shot - final), each with a 95 % bootstrap CI
-stratified by test task; then the checks the disaster axis rests on: the severe / mild ratio of
+over the runs (it covers the spread over test tasks); then the checks the disaster axis rests on: the severe / mild ratio of
 the agents that never adapt, the gain of the best adapter on severe as a share of its zero-shot
 J, and the best non-privileged agent against the best non-adaptive one and against the oracle.
 Nothing here scores anything: every number is computed from the records `uavbench run` wrote.
@@ -42,10 +42,9 @@ def load(store: str, protocol: str, tier: str) -> list[RunRecord]:
 
 
 def interval(records: list[RunRecord], metric) -> Interval:
-    strata: dict[int, list[float]] = defaultdict(list)
-    for rec in records:
-        strata[rec.index].append(float(metric(rec)))
-    return stratified_bootstrap(list(strata.values()), "mean")
+    """The mean with a 95 % bootstrap CI resampling the runs (test tasks x seeds) as one stratum, so that it
+    covers the spread over test tasks (stratifying by task would give a deterministic agent a zero-width CI)."""
+    return stratified_bootstrap([[float(metric(rec)) for rec in records]], "mean")
 
 
 def fmt(iv: Interval) -> str:
@@ -80,7 +79,7 @@ def main() -> None:
                                                                  or [np.inf]))
     table: dict[tuple[str, str], dict[str, Interval]] = {}
     lines = [f"Protocol `{args.protocol}`, tier `{args.tier}`: mean over ok runs (test tasks x seeds), 95 % bootstrap "
-             "CIs stratified by test task. * privileged (knows the true map).", ""]
+             "CIs over the runs. * privileged (knows the true map).", ""]
     lines.append("| agent | variant | runs | zero-shot J | final J | gain (zero-shot - final) |")
     lines.append("|---|---|---:|---:|---:|---:|")
     for agent in agents:

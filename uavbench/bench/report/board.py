@@ -13,7 +13,7 @@ from typing import Any, Iterable, Mapping, Sequence
 from ...agents import list_agents
 from ..protocol.tiers import TIERS
 from ..results import stats
-from ..results.records import RunRecord
+from ..results.records import PROTOCOL, RunRecord
 from ..results.stats import Interval
 from .sources import as_record_dict
 
@@ -81,8 +81,12 @@ class Board:
 
     @property
     def slug(self) -> str:
-        """The suffix of this section's plot files."""
-        return FILE_SAFE.sub("-", self.tier or "untiered")
+        """The suffix of this section's plot files: the tier, and the protocol where it is not v0 (the v1 tasks'
+        sections share a tier with v0's and must not overwrite their plots)."""
+        tier = FILE_SAFE.sub("-", self.tier or "untiered")
+        if not self.protocol or self.protocol == PROTOCOL:
+            return tier
+        return f"{tier}_{FILE_SAFE.sub('-', self.protocol.removeprefix('uavbench-protocol-'))}"
 
 
 def stratum(rec: Mapping[str, Any]) -> str:

@@ -21,7 +21,13 @@ __all__ = ["section_finding"]
 _GREEDY, _TOUR = "greedy-max-aoi", "tour"
 
 
+#: References that use adaptation steps to explore and remember a map, without learning a policy.
+_EXPLORERS = ("tour-replan",)
+
+
 def _learned(rec: Mapping[str, Any]) -> bool:
+    if rec.get("agent") in _EXPLORERS:
+        return False
     return bool(rec.get("pretrain_steps_used") or rec.get("adapt_steps_used"))
 
 
