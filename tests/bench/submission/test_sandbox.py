@@ -118,6 +118,99 @@ def test_processes_are_capped_and_none_outlives_the_sandbox(tmp_path):
     assert _processes_with(str(tmp_path / "lb")) == []
 
 
+# Memory over many processes -----------------------------------------------------------------------
+def _cgroups_here() -> tuple[bool, str]:
+    from uavbench.bench.submission.cgroup import make_cgroup
+
+    group, why = make_cgroup("probe", memory_mb=64, max_processes=4)
+    if group is not None:
+        group.remove()
+    return group is not None, why
+
+
+def _watch_cgroups(limit_bytes: int, seen: list[int], stop) -> None:
+    """From outside the sandbox: the highest use the kernel reports of every uavbench cgroup, while it exists."""
+    import glob
+    import time
+
+    while not stop.is_set():
+        for path in glob.glob("/sys/fs/cgroup/**/uavbench-*/memory.max_usage_in_bytes", recursive=True) + \
+                glob.glob("/sys/fs/cgroup/**/uavbench-*/memory.peak", recursive=True):
+            try:
+                seen.append(int(Path(path).read_text()))
+            except (OSError, ValueError):
+                pass
+        time.sleep(0.05)
+
+
+@pytest.mark.parametrize("sandbox", ["bwrap", "landlock"])
+def test_memory_spread_over_many_processes_is_capped_for_the_whole_sandbox(sandbox, tmp_path):
+    """8 children of 512 MiB each (every one under RLIMIT_AS) under a 2048 MiB cap: the kernel kills in the
+    sandbox's cgroup, its peak stays under the cap, and the run is filed failed with a memory reason."""
+    import threading
+
+    ok, why = _cgroups_here()
+    if not ok:
+        pytest.skip(f"no cgroup can be made here: {why}")
+    if sandbox == "bwrap" and not BWRAP_OK:
+        pytest.skip(f"the bwrap sandbox cannot run here: {BWRAP_WHY}")
+    agent = _agent(tmp_path, "memory_spreader", {"children": 8, "mb": 512})
+    seen: list[int] = []
+    stop = threading.Event()
+    watcher = threading.Thread(target=_watch_cgroups, args=(2048 << 20, seen, stop), daemon=True)
+    watcher.start()
+    try:
+        sub = _submit(tmp_path, agent, "MemorySpreader", sandbox=sandbox)
+    finally:
+        stop.set()
+        watcher.join(5)
+    reason = _reason(sub)
+    assert "memory limit of 2048 MiB for the whole sandbox exceeded (cgroup)" in reason, reason
+    enf = sub.metadata["sandbox"]["enforcement"]
+    assert enf["memory"].startswith("cgroup v") and "at most 2048 MiB" in enf["memory"], enf["memory"]
+    groups = enf["cgroups"]
+    assert groups and all(g["removed"] for g in groups)
+    assert any(g["oom_kills"] >= 1 for g in groups), groups
+    assert all(g["peak_mb"] is None or g["peak_mb"] <= 2048 for g in groups), groups  # the kernel's own peak
+    assert all(v <= 2048 << 20 for v in seen), max(seen)  # what was seen from outside, if anything
+
+
+def test_without_a_cgroup_the_record_says_memory_is_not_capped(tmp_path, monkeypatch):
+    from uavbench.bench.submission.cgroup import CGROUP_ENV
+
+    monkeypatch.setenv(CGROUP_ENV, "off")
+    sub = submit(f"{EXAMPLE}:NearestStaleAgent", "uncapped", tier="smoke", tasks=[TASK], out_dir=tmp_path / "lb",
+                 ledger=tmp_path / "ledger.sqlite", render=True, limits=Limits(memory_mb=2048, timeout_s=120))
+    memory = sub.metadata["sandbox"]["enforcement"]["memory"]
+    assert memory.startswith("not capped: 2048 MiB per process only (RLIMIT_AS)") and "$UAVBENCH_CGROUP=off" in memory
+    board = (tmp_path / "lb" / "grid" / "LEADERBOARD.md").read_text()
+    assert "whole-sandbox memory not capped" in board
+
+
+# Privileges -----------------------------------------------------------------------------------------
+NO_CAPS = "0000000000000000"
+
+
+@pytest.mark.parametrize("sandbox", ["bwrap", "landlock"])
+def test_no_python_of_the_sandbox_holds_a_capability(sandbox, tmp_path):
+    """The agent's view of itself, and the first line of the sandbox's first Python process (its boot code)."""
+    if sandbox == "bwrap" and not BWRAP_OK:
+        pytest.skip(f"the bwrap sandbox cannot run here: {BWRAP_WHY}")
+    agent = _agent(tmp_path, "cap_probe", {})
+    sub = _submit(tmp_path, agent, "CapProbe", sandbox=sandbox)
+    reason = _reason(sub)
+    for key in ("CapInh", "CapPrm", "CapEff", "CapBnd", "CapAmb"):
+        assert f"{key}={NO_CAPS}" in reason, reason
+    assert "setuid=PermissionError" in reason and "setgid=PermissionError" in reason, reason
+    assert "setgroups=PermissionError" in reason, reason
+    first = sub.metadata["sandbox"]["enforcement"]["first_python"]
+    assert all(first[k] == NO_CAPS for k in ("CapInh", "CapPrm", "CapEff", "CapBnd", "CapAmb")), first
+    if sandbox == "bwrap" and os.geteuid() == 0:  # a fresh uid, set by setpriv before Python started
+        uid = first["Uid"].split()
+        assert len(set(uid)) == 1 and uid[0] != "0" and f"Uid={first['Uid']}" in reason, first
+        assert first["Groups"] == "" and "setpriv" in sub.metadata["sandbox"]["enforcement"]["privileges"]
+
+
 # Secrets --------------------------------------------------------------------------------------------
 @needs_bwrap
 def test_secrets_of_the_host_are_not_readable_and_nothing_of_them_is_published(tmp_path, monkeypatch):

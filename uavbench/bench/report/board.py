@@ -120,6 +120,9 @@ def _submission_note(records: Sequence[Mapping[str, Any]], name: str) -> str:
     sandbox = sorted({str(r.get("_sandbox") or "landlock") for r in mine})
     note = (f"sandbox {', '.join(sandbox)}; training budget self-reported (counted in the agent's own process, "
             "which the agent controls)")
+    uncapped = sorted({str(r["_memory_cap"]) for r in mine if r.get("_memory_cap")})
+    if uncapped:  # as the sandbox's kind: what its record says it did not enforce
+        note += f"; whole-sandbox memory not capped, RLIMIT_AS per process only (no cgroup: {'; '.join(uncapped)})"
     over = [r for r in mine if isinstance(r.get("wall_s"), (int, float)) and str(r.get("tier")) in TIERS
             and float(r["wall_s"]) > TIERS[str(r.get("tier"))].run_wall_s]
     if over:

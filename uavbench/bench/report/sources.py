@@ -10,7 +10,7 @@ from typing import Any, Iterable, Mapping, Sequence
 from ..results.integrity import DEFAULT_LEDGER, Ledger, Standing, load_key, standing
 from ..results.store import Store
 
-__all__ = ["default_source", "vouched_submission_records", "SUBMISSIONS_DIR", "as_record_dict", "load_records", "submission_standings", "load_submission_records", "newest_per_cell"]
+__all__ = ["default_source", "vouched_submission_records", "SUBMISSIONS_DIR", "as_record_dict", "load_records", "submission_standings", "load_submission_records", "newest_per_cell", "memory_cap"]
 
 SUBMISSIONS_DIR = "submissions"
 
@@ -107,10 +107,19 @@ def submission_standings(submissions_dir: str | Path, *, ledger: Any = None,
     return out
 
 
+def memory_cap(sandbox: Mapping[str, Any]) -> str:
+    """"" when a submission's sandbox capped the memory of all its processes together (a cgroup), else why not,
+    from its record (a record made before the cap existed says so)."""
+    enforcement = sandbox.get("enforcement") if isinstance(sandbox.get("enforcement"), Mapping) else {}
+    memory = str(enforcement.get("memory") or "not capped: recorded before whole-sandbox caps")
+    return "" if memory.startswith("cgroup") else memory.rpartition("no cgroup: ")[2].removeprefix("not capped: ")
+
+
 def load_submission_records(submissions_dir: str | Path, *, ledger: Any = None, key: bytes | None = None,
                             standings: list[Any] | None = None) -> list[dict[str, Any]]:
     """The records of every verified submission under `submissions_dir` (`submission_standings`), each
-    tagged with `_submission` = its name and `_sandbox`, the sandbox that ran it. The records are the
+    tagged with `_submission` = its name, `_sandbox`, the sandbox that ran it, and `_memory_cap` ("" where a
+    cgroup capped the whole sandbox's memory, else why not: `memory_cap`). The records are the
     ledger's (what the harness computed), never metadata.json's unless a valid signature covers them.
     Unverified submissions add nothing; their standings are appended to `standings` when given."""
     out: list[dict[str, Any]] = []
@@ -125,6 +134,7 @@ def load_submission_records(submissions_dir: str | Path, *, ledger: Any = None, 
             rec = as_record_dict(rec)
             rec["_submission"] = st.name
             rec["_sandbox"] = str(sandbox.get("kind") or "landlock")
+            rec["_memory_cap"] = memory_cap(sandbox)
             out.append(rec)
     return out
 

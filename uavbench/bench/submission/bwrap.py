@@ -19,10 +19,12 @@ What the agent's process tree gets (`bwrap_argv`):
     the run folder's parents), plus a small /dev/shm tmpfs (`SHM_BYTES`);
   * a clean environment (`--clearenv`, then only `env`), no capabilities, a new session.
 
-Where the harness runs as root the sandbox keeps CAP_SETUID and CAP_SETGID only so that its
-first process (`sandbox.child_main`, trusted code, before it imports anything of the agent's)
-can drop to a fresh unprivileged uid, under which RLIMIT_NPROC binds (it never binds uid 0);
-otherwise bwrap makes a user namespace (the harness's uid, no capabilities, no further user
+Where the harness runs as root bwrap keeps CAP_SETUID, CAP_SETGID and CAP_SETPCAP for one
+program only, util-linux's `setpriv` (`drop_argv`), the sandbox's first command: it switches to a
+fresh unprivileged uid and gid (no groups), under which RLIMIT_NPROC binds (it never binds uid
+0), clears the inheritable, ambient and bounding sets, and only then executes Python: no Python
+code, the interpreter's start-up and the trusted boot code included, runs with a capability.
+Otherwise bwrap makes a user namespace (the harness's uid, no capabilities, no further user
 namespaces) and RLIMIT_NPROC, set inside, counts the sandbox's processes only.
 """
 
@@ -41,7 +43,7 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 __all__ = ["BwrapSpec", "bwrap_argv", "bwrap_status", "find_bwrap", "readable_paths", "SHM_BYTES", "JOB_PATH",
-           "NUMBA_SEED_PATH", "fresh_uid"]
+           "NUMBA_SEED_PATH", "fresh_uid", "find_setpriv", "drop_argv"]
 
 #: Size of the sandbox's /dev/shm (POSIX shared memory, multiprocessing's semaphores).
 SHM_BYTES = 64 * 1024 * 1024
@@ -74,6 +76,22 @@ class BwrapSpec:
 def find_bwrap() -> str | None:
     """The path of the `bwrap` executable, None when it is not installed."""
     return shutil.which("bwrap")
+
+
+def find_setpriv() -> str | None:
+    """The path of util-linux's `setpriv`, None when it is not installed."""
+    return shutil.which("setpriv", path="/usr/bin:/bin:/usr/sbin:/sbin")
+
+
+def drop_argv(uid: int | None, *, setpriv: str | None = None) -> list[str]:
+    """The `setpriv` command that runs the rest of a command line without any capability: as `uid` (and the
+    gid of that number, no supplementary groups), or, for `uid` None, as the same uid; the inheritable,
+    ambient and bounding sets emptied, so that no later `execve` (even of a set-uid file, or as root) gains one."""
+    exe = setpriv or find_setpriv()
+    if exe is None:
+        raise FileNotFoundError("setpriv (util-linux) is not installed")
+    ids = [f"--reuid={uid}", f"--regid={uid}", "--clear-groups"] if uid is not None else []
+    return [exe, *ids, "--inh-caps=-all", "--ambient-caps=-all", "--bounding-set=-all", "--no-new-privs", "--"]
 
 
 def fresh_uid() -> int:
@@ -129,7 +147,8 @@ def bwrap_argv(spec: BwrapSpec, command: Sequence[str], *, bwrap: str | None = N
     argv = [exe, "--die-with-parent", "--new-session", "--unshare-pid", "--unshare-net", "--unshare-ipc",
             "--unshare-uts", "--unshare-cgroup-try", "--hostname", "sandbox"]
     if spec.as_root:
-        argv += ["--cap-drop", "ALL", "--cap-add", "CAP_SETUID", "--cap-add", "CAP_SETGID"]
+        # for `setpriv` (the command's first program, drop_argv) only: it drops them all before Python starts
+        argv += ["--cap-drop", "ALL", "--cap-add", "CAP_SETUID", "--cap-add", "CAP_SETGID", "--cap-add", "CAP_SETPCAP"]
     else:
         argv += ["--unshare-user", "--disable-userns"]
     made: set[str] = set()
@@ -168,11 +187,15 @@ def bwrap_status(python: str = sys.executable) -> tuple[bool, str]:
     exe = find_bwrap()
     if exe is None:
         return False, "bubblewrap is not installed (Debian/Ubuntu: apt-get install bubblewrap)"
+    as_root = os.geteuid() == 0
+    if as_root and find_setpriv() is None:
+        return False, "setpriv (util-linux) is not installed: as root it drops the uid before Python starts"
     with tempfile.TemporaryDirectory(prefix="uavbench-bwrap-probe-") as tmp:
         spec = BwrapSpec(Path(tmp) / "run", 1 << 20, readable_paths(python), {"PATH": "/usr/bin:/bin"})
         code = "import sys; sys.exit(0)"
+        command = [*(drop_argv(fresh_uid()) if as_root else []), python, "-S", "-c", code]
         try:
-            res = subprocess.run(bwrap_argv(spec, [python, "-S", "-c", code], bwrap=exe), capture_output=True,
+            res = subprocess.run(bwrap_argv(spec, command, bwrap=exe), capture_output=True,
                                  timeout=60, stdin=subprocess.DEVNULL)
         except (OSError, subprocess.TimeoutExpired) as exc:
             return False, f"bwrap could not start a sandbox: {exc}"

@@ -23,7 +23,7 @@ from ...agents.evaluate import EvalResult, evaluate
 from ..protocol.budget import BudgetExceeded
 from .channel import Channel, ChannelClosed, ChannelError, ChannelTimeout, Opaque
 from ..protocol.host import AgentHost, Failure, Progress
-from .sandbox import SandboxedProcess
+from .sandbox import SandboxedProcess, memory_reason
 
 if TYPE_CHECKING:
     from ..protocol.job import Job
@@ -115,6 +115,12 @@ class RemoteHost(AgentHost):
         self.child.kill()
         self._lost = AgentProcessLost(reason, status=status, wall=wall)
         return self._lost
+
+    def check_memory(self) -> None:
+        """Raise `AgentProcessLost` (status "memory", the process killed) if the sandbox's cgroup reached its
+        memory cap: the kernel then killed one of its processes, perhaps not the one that answers here."""
+        if self._lost is None and self.child.memory_exceeded():
+            raise self._lose(f"crash: {memory_reason(self.child.limits.memory_mb)}", "memory")
 
     def _crashed(self) -> AgentProcessLost:
         status, text = self.child.exit_reason()

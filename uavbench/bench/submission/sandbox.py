@@ -64,6 +64,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
+from .cgroup import SandboxCgroup
+
 __all__ = ["Limits", "SandboxResult", "SandboxedProcess", "spawn_sandboxed", "rlimits_of", "choose_sandbox",
            "SandboxUnavailable", "SANDBOXES", "harness_dir", "isolation_notes", "read_tail"]
 
@@ -191,10 +193,19 @@ def _child_env(run_dir: Path, python: str, *, harness_pythonpath: bool) -> dict[
 
 
 
-def _preexec(limits: Limits):
+def _preexec(limits: Limits, procs_files: Sequence[str] = ()):
+    """The child's set-up between fork and exec: it joins its cgroup (so that everything it runs, bwrap
+    and setpriv first, is counted there), then its umask and resource limits."""
     def apply() -> None:
         import resource
 
+        pid = str(os.getpid()).encode()
+        for path in procs_files:
+            fd = os.open(path, os.O_WRONLY)
+            try:
+                os.write(fd, pid)
+            finally:
+                os.close(fd)
         os.umask(0o077)
         mem = int(limits.memory_mb) * _MB
         resource.setrlimit(resource.RLIMIT_AS, (mem, mem))
@@ -238,14 +249,30 @@ class SandboxedProcess:
     """What the harness arranged (recorded in the submission; the child's own hello adds Landlock's part)."""
     logs: tuple[Any, ...] = ()
     job_path: Path | None = None
+    cgroup: SandboxCgroup | None = None
+    """The sandbox's cgroup (cgroup.py), None where none could be made (`isolation["memory"]` says why)."""
+    memory: dict[str, Any] = field(default_factory=dict)
+    """What its cgroup saw, filled when it is removed: limit_mb, peak_mb, oom_kills, limit_hits."""
+
+    def memory_exceeded(self) -> bool:
+        """Whether the kernel killed one of the sandbox's processes because the sandbox reached its memory cap."""
+        if self.cgroup is not None:
+            return self.cgroup.exceeded()
+        return int(self.memory.get("oom_kills") or 0) > 0
 
     def kill(self) -> None:
-        """SIGKILL the child's whole session (its own children too), reap it and close the socket."""
+        """SIGKILL the child's whole session (its own children too) and its cgroup, reap it, close the socket."""
         try:
             os.killpg(self.proc.pid, signal.SIGKILL)
         except (ProcessLookupError, PermissionError):
             pass
         self.proc.wait()
+        group, self.cgroup = self.cgroup, None
+        if group is not None:
+            peak = group.peak_bytes()
+            self.memory = {"limit_mb": group.limit_bytes // _MB, "peak_mb": None if peak is None else round(peak / _MB, 1),
+                           "oom_kills": group.oom_kills(), "limit_hits": group.limit_hits(),
+                           "removed": group.remove()}
         for log in self.logs:
             log.join(2.0)
         self.sock.close()
@@ -273,6 +300,8 @@ class SandboxedProcess:
             sig = rc - 128  # bwrap's init reports its child's death by a signal as 128 + the signal
         if sig == signal.SIGXCPU:
             return "cpu", f"CPU-time limit of {self.limits.cpu_limit_s} s exceeded (RLIMIT_CPU)"
+        if self.memory_exceeded():
+            return "memory", memory_reason(self.limits.memory_mb)
         if _memory_hint(stderr):
             return "memory", f"memory limit of {self.limits.memory_mb} MiB exceeded (RLIMIT_AS): {_last_line(stderr)}"
         if sig == signal.SIGKILL:
@@ -287,10 +316,20 @@ class SandboxedProcess:
         return "error", f"the agent's process died (exit code {rc}); its last output: {_last_line(stderr)}"
 
 
-def isolation_notes(kind: str, note: str, limits: Limits, uid: int | None) -> dict[str, Any]:
-    """What the harness arranges for one child, in words (recorded in the submission's metadata)."""
+def memory_reason(memory_mb: int) -> str:
+    """The failure reason of a sandbox whose cgroup reached its memory cap."""
+    return (f"memory limit of {memory_mb} MiB for the whole sandbox exceeded (cgroup): the kernel killed one of "
+            "its processes")
+
+
+def isolation_notes(kind: str, note: str, limits: Limits, uid: int | None, *, cgroup: str = "",
+                    privileges: str = "") -> dict[str, Any]:
+    """What the harness arranges for one child, in words (recorded in the submission's metadata).
+    `cgroup`: its cgroup's description, or "not capped: why" where it has none; `privileges`: how it runs."""
+    whole = {"memory": cgroup or f"not capped: {limits.memory_mb} MiB per process only (RLIMIT_AS)",
+             "privileges": privileges}
     if kind == "bwrap":
-        return {
+        return {**whole,
             "sandbox": "bwrap", "bwrap": note,
             "processes": (f"own pid namespace (nothing outlives the sandbox); at most {limits.max_processes} "
                           f"(RLIMIT_NPROC under uid {uid if uid is not None else os.getuid()}"
@@ -304,9 +343,11 @@ def isolation_notes(kind: str, note: str, limits: Limits, uid: int | None) -> di
             "devices": "a minimal read-only /dev (null, zero, full, random, urandom, tty; no /dev/kmsg)",
         }
     return {
-        "sandbox": "landlock", "fallback": note,
-        "processes": "own session only, not capped (RLIMIT_NPROC is not set: without a user namespace it would "
-                     "count every process of the harness's user); a process that leaves the session may outlive it",
+        **whole, "sandbox": "landlock", "fallback": note,
+        "processes": (f"own session and cgroup: at most {limits.max_processes} (pids.max), and every process of the "
+                      "cgroup is killed at the end, one that left the session too" if "pids.max" in cgroup else
+                      "own session only, not capped (RLIMIT_NPROC is not set: without a user namespace it would "
+                      "count every process of the harness's user); a process that leaves the session may outlive it"),
         "network": "TCP blocked where Landlock ABI >= 4; UDP, raw and Unix sockets allowed",
         "files": "reading is not restricted",
         "writable": "the run folder and /dev/shm where Landlock works (no total size cap)",
@@ -333,7 +374,8 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
     besides Python, the installed packages and uavbench: a folder the agent came from may hold
     anything (the leaderboard, a key file).
     """
-    from .bwrap import JOB_PATH, NUMBA_SEED_PATH, BwrapSpec, bwrap_argv, fresh_uid, readable_paths
+    from .bwrap import JOB_PATH, NUMBA_SEED_PATH, BwrapSpec, bwrap_argv, drop_argv, find_setpriv, fresh_uid, readable_paths
+    from .cgroup import make_cgroup
     from .logcap import CappedLog
     from .sandbox_boot import bootstrap_code
 
@@ -343,16 +385,30 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
     own = harness_dir(run_dir)
     own.mkdir(mode=0o755, exist_ok=True)
     env = _child_env(run_dir, python, harness_pythonpath=kind != "bwrap")
-    uid = fresh_uid() if kind == "bwrap" and os.geteuid() == 0 else None
+    root = os.geteuid() == 0
+    uid = fresh_uid() if kind == "bwrap" and root else None
     job: dict[str, Any] = {"kind": "agent-host", "run_dir": str(run_dir), "landlock": bool(landlock),
                            "extra_paths": [str(p) for p in extra_paths], "sandbox": kind}
     seed = own / "numba-seed"
     if not seed.is_dir():
         _seed_numba_cache(seed)
     if kind == "bwrap":
-        job.update(parent_pid=None, drop_to=uid, max_processes=int(limits.max_processes), numba_seed=NUMBA_SEED_PATH)
+        job.update(parent_pid=None, max_processes=int(limits.max_processes), numba_seed=NUMBA_SEED_PATH)
     else:
         job.update(parent_pid=os.getpid(), numba_seed=str(seed))
+    command = [python, "-c", bootstrap_code()]
+    if uid is not None:  # bwrap_status made sure setpriv is there
+        command, privileges = [*drop_argv(uid), *command], f"uid {uid} (setpriv, before Python starts): no capabilities"
+    elif root and find_setpriv() is not None:  # the Landlock fallback as root: uid 0, but no capability at all
+        command, privileges = [*drop_argv(None), *command], "uid 0 without any capability (setpriv, before Python starts)"
+    elif root:
+        privileges = "root with every capability: setpriv (util-linux) is not installed"
+    else:
+        privileges = (f"uid {os.getuid()}" + (" in a user namespace" if kind == "bwrap" else "") + ": no capabilities")
+    group, why = make_cgroup(run_dir.name[-24:], memory_mb=int(limits.memory_mb), max_processes=int(limits.max_processes))
+    isolation = isolation_notes(kind, note, limits, uid, cgroup=group.describe() if group else (
+        f"not capped: {limits.memory_mb} MiB per process only (RLIMIT_AS); no cgroup: {why}"),
+                                privileges=privileges)
     ours, theirs = socket.socketpair()
     job["fd"] = theirs.fileno()
     fd, name = tempfile.mkstemp(prefix="job-", suffix=".json", dir=own)
@@ -360,7 +416,6 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
         json.dump(job, fh, indent=1, sort_keys=True)
     job_path = Path(name)
     job_path.chmod(0o644)
-    command = [python, "-c", bootstrap_code()]
     if kind == "bwrap":
         spec = BwrapSpec(run_dir, int(limits.disk_mb) * _MB, readable_paths(python, readable), env,
                          binds=[(job_path, JOB_PATH), (seed, NUMBA_SEED_PATH)],
@@ -371,11 +426,14 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
     logs = (CappedLog(own / "stdout.log"), CappedLog(own / "stderr.log"))
     try:
         proc = subprocess.Popen(argv, cwd="/", env=child_env, stdin=subprocess.DEVNULL, stdout=logs[0].write_fd,
-                                stderr=logs[1].write_fd, pass_fds=(theirs.fileno(),), preexec_fn=_preexec(limits),
+                                stderr=logs[1].write_fd, pass_fds=(theirs.fileno(),),
+                                preexec_fn=_preexec(limits, group.procs_files() if group else ()),
                                 start_new_session=True)
     except BaseException:
         ours.close()
         job_path.unlink(missing_ok=True)
+        if group is not None:
+            group.remove()
         for log in logs:
             log.join(0.1)
         raise
@@ -383,8 +441,8 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
         theirs.close()
         for log in logs:
             log.started()
-    return SandboxedProcess(proc, ours, run_dir, limits, kind=kind, isolation=isolation_notes(kind, note, limits, uid),
-                            logs=logs, job_path=job_path)
+    return SandboxedProcess(proc, ours, run_dir, limits, kind=kind, isolation=isolation, logs=logs, job_path=job_path,
+                            cgroup=group)
 
 
 def harness_dir(run_dir: str | Path) -> Path:

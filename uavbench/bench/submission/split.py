@@ -91,6 +91,8 @@ class SplitExecutor(Executor):
                 host.phase_deadline = tr.deadline
                 progress = lambda phase, used, limit: ui.steps(0, used, limit)  # noqa: E731
                 for event in run_job(tr.job, on_progress=progress, threads=1, host=host):
+                    if event.get("type") == "record":  # no cell is filed from a sandbox past its memory cap
+                        host.check_memory()
                     self._event(tr, event, store, ui, write=True)
                     host.phase_deadline = tr.deadline
             except Exception as exc:  # a fault of the harness's own (never the agent's): file it, go on
@@ -185,10 +187,13 @@ def run_split(agent_ref: str, tasks: Sequence[str], tier: str, *, run_dir: Path,
         t0 = time.monotonic()
         wall_deadline = t0 + limits.timeout_s
 
+        children: list[Any] = []
+
         def connect() -> RemoteHost:
-            host = RemoteHost(spawn_sandboxed(run_dir, limits, extra_paths=extra_paths, landlock=landlock,
-                                              sandbox=kind, readable=readable),
-                              timeout_s=run_timeout_s, wall_deadline=wall_deadline, wall_s=limits.timeout_s)
+            child = spawn_sandboxed(run_dir, limits, extra_paths=extra_paths, landlock=landlock, sandbox=kind,
+                                    readable=readable)
+            children.append(child)
+            host = RemoteHost(child, timeout_s=run_timeout_s, wall_deadline=wall_deadline, wall_s=limits.timeout_s)
             host.start()
             return host
 
@@ -225,6 +230,8 @@ def run_split(agent_ref: str, tasks: Sequence[str], tier: str, *, run_dir: Path,
         ended = early or next((lost for lost in executor.losses if lost.wall), None)
         status, reason = ("ok", "") if ended is None else ("timeout" if ended.wall else ended.status, ended.reason)
         enforcement.update(rlimits=rlimits_of(limits), wall_clock_s=limits.timeout_s)
+        if any(c.memory for c in children):  # what each sandbox's cgroup saw (its peak is the kernel's own count)
+            enforcement["cgroups"] = [c.memory for c in children]
         output = {"agent": info or {"name": described.name, "privileged": described.privileged},
                   "lost": [lost.reason for lost in executor.losses]}
         after = snapshot(watch, exclude=[run_dir, harness_dir(run_dir)])
