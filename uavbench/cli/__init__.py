@@ -13,6 +13,8 @@ the harness's (uavbench.bench); the handlers here call it and print what it retu
     uavbench tasks --json               # the same, as JSON
     uavbench tasks show uavbench/paper-v0 [--split test] [--index 0] [--out PATH]
     uavbench run [--tier quick] [--agents REF ...] [--tasks ID ... | --family F] [--seeds N ...]
+
+Every argument is checked before anything is written (checks.py): a bad one exits 2 with one line.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import argparse
 import sys
 from typing import Any, Callable, Sequence
 
+from .checks import BadArgument, OneLineParser, run_checks
 from .evaluate import add_evaluate_command, add_recheck_command
 from .report import add_leaderboard_command, add_plot_command, add_render_command
 from .run import add_pretrain_command, add_run_command
@@ -39,7 +42,7 @@ COMMANDS: list[Callable[[Any], None]] = [
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="uavbench", description="UAV fresh-data-collection (AoI) benchmark.")
+    parser = OneLineParser(prog="uavbench", description="UAV fresh-data-collection (AoI) benchmark.")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for add in COMMANDS:
         add(subparsers)
@@ -53,6 +56,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     handler = getattr(args, "handler", None)
     if handler is None:
         parser.print_help()
+        return 2
+    try:
+        run_checks(args)  # every argument checked before the handler writes anything
+    except BadArgument as exc:
+        print(f"uavbench {args.command}: error: {exc}", file=sys.stderr)
         return 2
     try:
         return int(handler(args) or 0)

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from .checks import EXISTING_PATH, NON_NEGATIVE_FLOAT, POSITIVE_INT, SEED, tier_arg
 from .tasks import add_layout_arguments
 
 __all__ = ["add_evaluate_command", "add_recheck_command"]
@@ -34,10 +35,10 @@ def add_evaluate_command(subparsers: Any) -> None:
         description="Load CHECKPOINT_DIR (written by `uavbench pretrain` or an agent's save) and print its J and AoI "
                     "metrics on one task. The seed defaults to the harness's evaluation seed of the checkpoint's "
                     "training seed, so a zero-shot record is reproduced.")
-    p.add_argument("checkpoint", metavar="CHECKPOINT_DIR", type=Path, help="a checkpoint folder")
+    p.add_argument("checkpoint", metavar="CHECKPOINT_DIR", type=EXISTING_PATH, help="a checkpoint folder")
     add_layout_arguments(p, task_help="task id (default: the one in provenance.json)", task_required=False)
-    p.add_argument("--episodes", type=int, default=8, help="evaluation episodes (default: 8)")
-    p.add_argument("--seed", type=int, default=None, help="seed of the agent's randomness (default: the harness's)")
+    p.add_argument("--episodes", type=POSITIVE_INT, default=8, help="evaluation episodes (default: 8)")
+    p.add_argument("--seed", type=SEED, default=None, help="seed of the agent's randomness (default: the harness's)")
     p.add_argument("--json", action="store_true", help="print JSON (key \"J\": the mean J)")
     p.set_defaults(handler=_evaluate)
 
@@ -83,14 +84,14 @@ def add_recheck_command(subparsers: Any) -> None:
                     "its mean over the re-run records of a task and tier within --rtol (one learned run is chaotic "
                     "in float rounding; docs/protocol.md, Reproducibility). Exit status 1 if an agent whose code is "
                     "unchanged does not reproduce.")
-    p.add_argument("paths", nargs="*", type=Path, default=[Path("leaderboards/paper")],
+    p.add_argument("paths", nargs="*", type=EXISTING_PATH, default=[Path("leaderboards/paper")],
                    help="record files or folders of them (default: leaderboards/paper)")
     p.add_argument("--agents", nargs="+", default=None, metavar="NAME", help="only these agents")
     p.add_argument("--tier", default=None, help="only records of this tier")
-    p.add_argument("--per-agent", type=int, default=5,
+    p.add_argument("--per-agent", type=POSITIVE_INT, default=5,
                    help="records re-run per agent, lowest seed and test task first (default: 5, a seed's test tasks)")
-    p.add_argument("--rtol", type=float, default=0.05,
+    p.add_argument("--rtol", type=NON_NEGATIVE_FLOAT, default=0.05,
                    help="relative tolerance on a learned agent's mean metrics (default: 0.05)")
-    p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1)")
+    p.add_argument("--workers", type=POSITIVE_INT, default=1, help="worker processes (default: 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(handler=_recheck)
+    p.set_defaults(handler=_recheck, checks=[tier_arg("tier")])

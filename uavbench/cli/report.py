@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from .checks import EXISTING_PATH, POSITIVE_INT, SEED, agents_arg, family_arg
 from .submission import add_integrity_args, signing_key
 from .tasks import add_layout_arguments
 
@@ -34,8 +35,9 @@ def add_leaderboard_command(subparsers: Any) -> None:
         "leaderboard", help="re-render the leaderboards (markdown, plots, HTML) from the results",
         description="Render leaderboards/<family>/: the raw run records, LEADERBOARD.md, PNG plots and index.html, "
                     "with the submissions under leaderboards/submissions/.")
-    p.add_argument("--store", default=None, help="results store, JSON file or leaderboard folder (default: "
-                                                 "runs/results.sqlite if it exists, else --out's own records)")
+    p.add_argument("--store", type=EXISTING_PATH, default=None,
+                   help="results store, JSON file or leaderboard folder (default: runs/results.sqlite if it exists, "
+                        "else --out's own records)")
     p.add_argument("--out", type=Path, default=Path("leaderboards"), help="output folder (default: leaderboards)")
     p.add_argument("--family", nargs="+", default=None, help="render only these families")
     p.add_argument("--replace", action="store_true",
@@ -43,7 +45,7 @@ def add_leaderboard_command(subparsers: Any) -> None:
     p.add_argument("--no-plots", action="store_true", help="no PNG plots")
     p.add_argument("--no-html", action="store_true", help="no HTML pages")
     add_integrity_args(p, sandbox=False)
-    p.set_defaults(handler=_leaderboard)
+    p.set_defaults(handler=_leaderboard, checks=[family_arg("family")])
 
 
 def _plot(args: argparse.Namespace) -> int:
@@ -75,16 +77,17 @@ def add_plot_command(subparsers: Any) -> None:
     p = subparsers.add_parser("plot", help="draw the leaderboard's plots only",
                               description="Draw the scores, adaptation-curve, performance-profile and along-the-axis plots of "
                                           "every family.")
-    p.add_argument("--store", default=None, help="results store, JSON file or leaderboard folder (default: "
-                                                 "runs/results.sqlite if it exists, else leaderboards/)")
-    p.add_argument("--submissions", type=Path, default=None, help="also plot the submissions in this folder")
+    p.add_argument("--store", type=EXISTING_PATH, default=None,
+                   help="results store, JSON file or leaderboard folder (default: runs/results.sqlite if it exists, "
+                        "else leaderboards/)")
+    p.add_argument("--submissions", type=EXISTING_PATH, default=None, help="also plot the submissions in this folder")
     p.add_argument("--out", type=Path, default=Path("plots"), help="output folder (default: plots)")
     p.add_argument("--family", nargs="+", default=None, help="only these families")
     p.add_argument("--kind", nargs="+", choices=("all", "scores", "adaptation", "profile", "along", "aoi-vs-n"),
                    default=["all"], help="which plots (default: all; profile: the fraction of runs with J below "
                                          "tau; along: J and AoI against the family's axis, for families of "
                                          "several variants; aoi-vs-n is its old name)")
-    p.set_defaults(handler=_plot)
+    p.set_defaults(handler=_plot, checks=[family_arg("family")])
 
 
 def _render(args: argparse.Namespace) -> int:
@@ -111,9 +114,9 @@ def add_render_command(subparsers: Any) -> None:
     p.add_argument("agent", metavar="AGENT", help="a registered name, path/file.py:Class, package.module:Class or "
                                                   "an entry point")
     add_layout_arguments(p, task_help="task id, e.g. uavbench/paper-v0", task_required=True)
-    p.add_argument("--seed", type=int, default=0, help="seed of the agent's randomness (default: 0)")
+    p.add_argument("--seed", type=SEED, default=0, help="seed of the agent's randomness (default: 0)")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    p.add_argument("--fps", type=int, default=10, help="frames per second of the animation (default: 10)")
-    p.add_argument("--max-frames", type=int, default=100, help="at most this many frames (default: 100)")
+    p.add_argument("--fps", type=POSITIVE_INT, default=10, help="frames per second of the animation (default: 10)")
+    p.add_argument("--max-frames", type=POSITIVE_INT, default=100, help="at most this many frames (default: 100)")
     p.add_argument("--no-mp4", action="store_true", help="no MP4 even if ffmpeg is installed")
-    p.set_defaults(handler=_render)
+    p.set_defaults(handler=_render, checks=[agents_arg("agent", "AGENT"), *p.get_default("checks")])

@@ -8,6 +8,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from .checks import (EXISTING_PATH, INDEX, NON_NEGATIVE_INT, POSITIVE_FLOAT, POSITIVE_INT, SEED, agents_arg, family_arg,
+                     indices_arg, tasks_arg, tier_arg)
 from .text import ci_text, num_text, print_table
 
 __all__ = ["add_run_command", "add_pretrain_command", "add_selection_args"]
@@ -79,7 +81,8 @@ def add_selection_args(p: argparse.ArgumentParser, agents_help: str) -> None:
     which.add_argument("--tasks", nargs="+", metavar="ID", default=None,
                        help="task variants (default: uavbench/paper-v0)")
     which.add_argument("--family", default=None, help="every variant of this family")
-    p.add_argument("--seeds", nargs="+", type=int, default=None, help="training seeds (default: 0..tier.seeds-1)")
+    p.add_argument("--seeds", nargs="+", type=SEED, default=None, help="training seeds (default: 0..tier.seeds-1)")
+    p.set_defaults(checks=[tier_arg("tier"), agents_arg("agents"), tasks_arg("tasks"), family_arg("family")])
 
 
 def add_run_command(subparsers: Any) -> None:
@@ -90,22 +93,22 @@ def add_run_command(subparsers: Any) -> None:
                     "Finished runs are kept in the store and skipped when the command is run again.")
     add_selection_args(run, "agents: registered names, path/file.py:Class, package.module:Class or entry points "
                              "(default: every registered agent)")
-    run.add_argument("--indices", nargs="+", type=int, default=None,
+    run.add_argument("--indices", nargs="+", type=INDEX, default=None,
                      help="test task indices (default: 0..tier.test_tasks-1)")
     run.add_argument("--store", default=str(Path("runs") / "results.sqlite"),
                      help="results database (default: runs/results.sqlite)")
     run.add_argument("--executor", choices=("local", "ray", "inline"), default="local",
                      help="local: a pool of processes; ray: a Ray cluster; inline: this process (debugging)")
     run.add_argument("--address", default=None, help="Ray cluster address (default: start a local instance)")
-    run.add_argument("--workers", type=int, default=1, help="jobs run at once (default: 1)")
-    run.add_argument("--timeout", type=float, default=3600.0,
+    run.add_argument("--workers", type=POSITIVE_INT, default=1, help="jobs run at once (default: 1)")
+    run.add_argument("--timeout", type=POSITIVE_FLOAT, default=3600.0,
                      help="seconds one phase of a job may take: building, pre-training, one test task (default: 3600)")
-    run.add_argument("--memory-mb", type=int, default=8192,
+    run.add_argument("--memory-mb", type=NON_NEGATIVE_INT, default=8192,
                      help="address space a job may add, MiB (default: 8192; 0: no limit)")
     run.add_argument("--out", type=Path, default=None,
                      help="folder for summary.json, curves.csv, tensorboard/ and leaderboards/ (default: the store's)")
     run.add_argument("--retry-failed", action="store_true", help="run failed cells again (ok and violations are kept)")
-    run.add_argument("--resume-from", nargs="+", type=Path, default=None, metavar="DIR",
+    run.add_argument("--resume-from", nargs="+", type=EXISTING_PATH, default=None, metavar="DIR",
                      help="first copy the finished records committed in these leaderboard folders (e.g. leaderboards "
                           "or leaderboards/density) into the store, so their cells are not run again (same code, "
                           "configuration and seed only)")
@@ -114,7 +117,7 @@ def add_run_command(subparsers: Any) -> None:
     run.add_argument("--allow-failures", action="store_true",
                      help="exit 0 even if some runs failed or violated their budget (default: exit 1)")
     run.add_argument("--strict", action="store_true", help=argparse.SUPPRESS)  # the default now; kept for old scripts
-    run.set_defaults(handler=_run)
+    run.set_defaults(handler=_run, checks=[*run.get_default("checks"), indices_arg("indices", "tasks")])
 
 
 def _pretrain(args: argparse.Namespace) -> int:

@@ -6,6 +6,9 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from .checks import (EXISTING_PATH, INDEX, NAME, NON_NEGATIVE_FLOAT, POSITIVE_FLOAT, POSITIVE_INT, SEED, agents_arg,
+                     indices_arg, tasks_arg, tier_arg)
+
 __all__ = ["add_submit_command", "add_verify_command", "add_integrity_args", "signing_key"]
 
 
@@ -69,22 +72,22 @@ def add_submit_command(subparsers: Any) -> None:
                     "re-render the leaderboard. Exit status: 0 all runs ok, 1 filed with failed runs, 2 rejected. "
                     "See docs/submit.md.")
     p.add_argument("agent", metavar="AGENT", help="path/to/file.py:Class, package.module:Class or an entry point name")
-    p.add_argument("--name", required=True, help="the submission's name (letters, digits, '.', '_', '-')")
+    p.add_argument("--name", required=True, type=NAME, help="the submission's name (letters, digits, '.', '_', '-')")
     p.add_argument("--tier", default="quick", help="budget tier: smoke, quick, standard, paper (default: quick)")
     p.add_argument("--tasks", nargs="+", metavar="ID", default=None, help="task variants (default: uavbench/paper-v0)")
-    p.add_argument("--seeds", nargs="+", type=int, default=None, help="training seeds (default: the tier's)")
-    p.add_argument("--indices", nargs="+", type=int, default=None, help="test task indices (default: the tier's)")
+    p.add_argument("--seeds", nargs="+", type=SEED, default=None, help="training seeds (default: the tier's)")
+    p.add_argument("--indices", nargs="+", type=INDEX, default=None, help="test task indices (default: the tier's)")
     p.add_argument("--out", type=Path, default=Path("leaderboards"), help="leaderboard folder (default: leaderboards)")
-    p.add_argument("--store", default=None, help="reference results to render with (default: runs/results.sqlite "
+    p.add_argument("--store", type=EXISTING_PATH, default=None, help="reference results to render with (default: runs/results.sqlite "
                                                  "if it exists, else the leaderboard folder's records); only read")
-    p.add_argument("--memory-mb", type=int, default=None,
+    p.add_argument("--memory-mb", type=POSITIVE_INT, default=None,
                    help="address-space limit of the sandbox, MiB (default: the tier's, 4096 for smoke and quick)")
-    p.add_argument("--timeout", type=float, default=None,
+    p.add_argument("--timeout", type=POSITIVE_FLOAT, default=None,
                    help="wall-clock limit of the sandbox, s (default: the tier's, 3600 for quick)")
-    p.add_argument("--disk-mb", type=int, default=None, help="size of the run folder (a tmpfs with bwrap), MiB "
+    p.add_argument("--disk-mb", type=POSITIVE_INT, default=None, help="size of the run folder (a tmpfs with bwrap), MiB "
                                                              "(default: 512)")
-    p.add_argument("--cpu-s", type=int, default=None, help="CPU-time limit, s (default: twice --timeout)")
-    p.add_argument("--run-timeout", type=float, default=None,
+    p.add_argument("--cpu-s", type=POSITIVE_INT, default=None, help="CPU-time limit, s (default: twice --timeout)")
+    p.add_argument("--run-timeout", type=POSITIVE_FLOAT, default=None,
                    help="seconds one phase of the agent may take (default: --timeout)")
     p.add_argument("--executor", choices=("local", "inline"), default="local",
                    help="recorded only: every job's agent runs in a sandboxed process of its own")
@@ -93,7 +96,8 @@ def add_submit_command(subparsers: Any) -> None:
     p.add_argument("--keep-run", action="store_true",
                    help="keep the regular files of the sandbox's run folder (capped, no links) in run-files/")
     add_integrity_args(p)
-    p.set_defaults(handler=_submit)
+    p.set_defaults(handler=_submit, checks=[agents_arg("agent", "AGENT"), tier_arg("tier"), tasks_arg("tasks"),
+                                            indices_arg("indices", "tasks")])
 
 
 def add_integrity_args(p: argparse.ArgumentParser, *, sandbox: bool = True) -> None:
@@ -106,7 +110,7 @@ def add_integrity_args(p: argparse.ArgumentParser, *, sandbox: bool = True) -> N
     p.add_argument("--ledger", default=None,
                    help="the harness's record of submissions (default: submissions.sqlite beside the store, "
                         "runs/submissions.sqlite)")
-    p.add_argument("--key-file", default=None,
+    p.add_argument("--key-file", type=EXISTING_PATH, default=None,
                    help="the maintainer's signing key (default: $UAVBENCH_SIGNING_KEY_FILE or $UAVBENCH_SIGNING_KEY); "
                         "keep it outside every submission")
 
@@ -141,8 +145,8 @@ def add_verify_command(subparsers: Any) -> None:
                     "record of it or the maintainer's signature, then re-run it in the sandbox under the tier's limits "
                     "(never the ones metadata.json claims) and compare the scores (exactly; within --rtol, default "
                     "1e-6, for agents that learn). Exit status 0 when it is reproduced, 1 when rejected.")
-    p.add_argument("folder", metavar="FOLDER", type=Path, help="leaderboards/submissions/NAME")
-    p.add_argument("--rtol", type=float, default=None, help="relative tolerance on the scores (default: see above)")
+    p.add_argument("folder", metavar="FOLDER", type=EXISTING_PATH, help="leaderboards/submissions/NAME")
+    p.add_argument("--rtol", type=NON_NEGATIVE_FLOAT, default=None, help="relative tolerance on the scores (default: see above)")
     p.add_argument("--no-rerun", action="store_true",
                    help="no re-run: check the results against the ledger or the maintainer's signature (and say "
                         "what was not checked)")

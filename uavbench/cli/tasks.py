@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from .checks import INDEX, index_arg, tasks_arg
 from .text import print_table
 
 __all__ = ["add_tasks_command", "add_layout_arguments"]
@@ -87,16 +88,17 @@ def add_tasks_command(subparsers: Any) -> None:
                           description="Print one task and save a PNG of its layouts before and after the disaster.")
     show.add_argument("task_id", metavar="ID", help="a task id, e.g. uavbench/paper-v0")
     show.add_argument("--split", choices=("train", "test"), default="test", help="which split (default: test)")
-    show.add_argument("--index", type=int, default=0, help="index within the split (default: 0)")
+    show.add_argument("--index", type=INDEX, default=0, help="index within the split (default: 0)")
     show.add_argument("--out", type=Path, default=None, help="PNG path (default: ./<id>_<split>_<index>.png)")
     show.add_argument("--no-png", action="store_true", help="print only, do not render")
-    show.set_defaults(handler=_tasks_show)
+    show.set_defaults(handler=_tasks_show, checks=[tasks_arg("task_id", "ID"), index_arg("index", "task_id", "split")])
 
 
 def add_layout_arguments(p: Any, *, task_help: str, task_required: bool) -> None:
-    """--task, --split, --index and --phase: which layout of which task (render, evaluate)."""
-    """--task, --split, --index, --phase: which layout of which task an episode runs on."""
+    """--task, --split, --index and --phase: which layout of which task an episode runs on (render, evaluate);
+    the task and the index inside its split are checked before the command runs."""
     p.add_argument("--task", required=task_required, default=None, metavar="ID", help=task_help)
     p.add_argument("--split", choices=("train", "test"), default="test", help="which split (default: test)")
-    p.add_argument("--index", type=int, default=0, help="index within the split (default: 0)")
+    p.add_argument("--index", type=INDEX, default=0, help="index within the split (default: 0)")
+    p.set_defaults(checks=[tasks_arg("task"), index_arg("index", "task", "split")])
     p.add_argument("--phase", choices=("before", "after"), default="after", help="layout (default: after the disaster)")
