@@ -71,9 +71,11 @@ class SandboxCgroup:
         return self._field("memory.oom_control" if self.version == 1 else "memory.events", "oom_kill")
 
     def limit_hits(self) -> int:
-        """How often the group's usage reached its limit (v1 memory.failcnt, v2 the "max" of memory.events)."""
-        text = self._read("memory.failcnt").strip() if self.version == 1 else str(self._field("memory.events", "max"))
-        return int(text) if text.isdigit() else 0
+        """How often the group's usage reached its limit (v1 memory.failcnt or memsw.failcnt, v2 memory.events "max")."""
+        if self.version == 2:
+            return self._field("memory.events", "max")
+        counts = [self._read(name).strip() for name in ("memory.failcnt", "memory.memsw.failcnt")]
+        return max(int(c) if c.isdigit() else 0 for c in counts)
 
     def exceeded(self) -> bool:
         """Whether the kernel killed a process of the group for want of memory."""
