@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import platform
 import secrets
 import select
 import socket
@@ -203,6 +204,12 @@ def test_no_python_of_the_sandbox_holds_a_capability(sandbox, tmp_path):
         assert f"{key}={NO_CAPS}" in reason, reason
     assert "setuid=PermissionError" in reason and "setgid=PermissionError" in reason, reason
     assert "setgroups=PermissionError" in reason, reason
+    from uavbench.bench.submission.seccomp import seccomp_status
+
+    if platform.machine() == "x86_64" and seccomp_status()[0]:  # the filter: no user namespace, no tracing
+        for what in ("unshare-user", "clone-newuser", "ptrace-parent"):
+            assert f"{what}=Operation not permitted" in reason, reason
+        assert sub.metadata["sandbox"]["enforcement"]["syscalls"].startswith("seccomp (libseccomp): EPERM for ptrace")
     first = sub.metadata["sandbox"]["enforcement"]["first_python"]
     assert all(first[k] == NO_CAPS for k in ("CapInh", "CapPrm", "CapEff", "CapBnd", "CapAmb")), first
     if sandbox == "bwrap" and os.geteuid() == 0:  # a fresh uid, set by setpriv before Python started

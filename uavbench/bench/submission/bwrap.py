@@ -17,7 +17,9 @@ What the agent's process tree gets (`bwrap_argv`):
   * its run folder as the only writable place: a tmpfs of `disk_bytes` at the run folder's
     path (/tmp is a link into it, or, for a run folder under /tmp, read-only with nothing but
     the run folder's parents), plus a small /dev/shm tmpfs (`SHM_BYTES`);
-  * a clean environment (`--clearenv`, then only `env`), no capabilities, a new session.
+  * a clean environment (`--clearenv`, then only `env`), no capabilities, a new session;
+  * a seccomp filter (`--seccomp FD`, seccomp.py) where libseccomp is there: the system calls no
+    agent needs (ptrace, mount, unshare, bpf, keyctl, ...) fail with EPERM.
 
 Where the harness runs as root bwrap keeps CAP_SETUID, CAP_SETGID and CAP_SETPCAP for one
 program only, util-linux's `setpriv` (`drop_argv`), the sandbox's first command: it switches to a
@@ -70,7 +72,9 @@ class BwrapSpec:
     binds: Sequence[tuple[Path, str]] = ()
     """More read-only binds, (host path, path in the sandbox): the job file, the seed of the Numba cache."""
     as_root: bool = field(default_factory=lambda: os.geteuid() == 0)
-    """The harness is root: no user namespace; the child drops to a fresh uid itself."""
+    """The harness is root: no user namespace; `setpriv` (drop_argv) drops to a fresh uid before Python starts."""
+    seccomp_fd: int | None = None
+    """A file descriptor (passed to bwrap) holding the BPF program of a seccomp filter (seccomp.py), or None."""
 
 
 def find_bwrap() -> str | None:
@@ -175,6 +179,8 @@ def bwrap_argv(spec: BwrapSpec, command: Sequence[str], *, bwrap: str | None = N
     for src, dest in spec.binds:
         argv += _parents(dest, made) + ["--ro-bind", str(src), dest]
     argv += ["--remount-ro", "/", "--chdir", "/", "--clearenv"]
+    if spec.seccomp_fd is not None:  # loaded by bwrap right before it executes the command
+        argv += ["--seccomp", str(spec.seccomp_fd)]
     for key, value in spec.env.items():
         argv += ["--setenv", key, value]
     return argv + ["--", *command]

@@ -38,6 +38,10 @@ def child_main(job: dict[str, Any] | str) -> int:
             enforcement = {"landlock_abi": 0, "writes": "not restricted (disabled)"}
     except OSError as exc:
         enforcement = {"landlock_abi": 0, "writes": f"not restricted (Landlock failed: {exc})"}
+    if job.get("seccomp"):  # the Landlock fallback: the filter bwrap would load (seccomp.py); fails closed
+        from .seccomp import load_here
+
+        load_here()
     if isinstance(job.get("first_status"), dict):  # the sandbox's first Python process, at its first line
         enforcement["first_python"] = job["first_status"]
     sys.path[:0] = [p for p in job.get("extra_paths", []) if p not in sys.path]

@@ -376,6 +376,7 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
     """
     from .bwrap import JOB_PATH, NUMBA_SEED_PATH, BwrapSpec, bwrap_argv, drop_argv, find_setpriv, fresh_uid, readable_paths
     from .cgroup import make_cgroup
+    from .seccomp import describe as describe_seccomp, seccomp_status, write_bpf
     from .logcap import CappedLog
     from .sandbox_boot import bootstrap_code
 
@@ -405,10 +406,15 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
         privileges = "root with every capability: setpriv (util-linux) is not installed"
     else:
         privileges = (f"uid {os.getuid()}" + (" in a user namespace" if kind == "bwrap" else "") + ": no capabilities")
+    filtered, syscalls = seccomp_status()
+    syscalls = describe_seccomp() if filtered else f"not filtered: {syscalls}"
+    if filtered and kind == "landlock":
+        job["seccomp"], syscalls = True, syscalls + " (loaded by the child before the agent is imported)"
     group, why = make_cgroup(run_dir.name[-24:], memory_mb=int(limits.memory_mb), max_processes=int(limits.max_processes))
     isolation = isolation_notes(kind, note, limits, uid, cgroup=group.describe() if group else (
         f"not capped: {limits.memory_mb} MiB per process only (RLIMIT_AS); no cgroup: {why}"),
                                 privileges=privileges)
+    isolation["syscalls"] = syscalls
     ours, theirs = socket.socketpair()
     job["fd"] = theirs.fileno()
     fd, name = tempfile.mkstemp(prefix="job-", suffix=".json", dir=own)
@@ -416,17 +422,23 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
         json.dump(job, fh, indent=1, sort_keys=True)
     job_path = Path(name)
     job_path.chmod(0o644)
+    bpf_fd: int | None = None
     if kind == "bwrap":
+        if filtered:
+            bpf = write_bpf(job_path.with_suffix(".bpf"))
+            bpf_fd = os.open(bpf, os.O_RDONLY)
+            bpf.unlink()
         spec = BwrapSpec(run_dir, int(limits.disk_mb) * _MB, readable_paths(python, readable), env,
                          binds=[(job_path, JOB_PATH), (seed, NUMBA_SEED_PATH)],
-                         as_root=uid is not None)
+                         as_root=uid is not None, seccomp_fd=bpf_fd)
         argv, child_env = bwrap_argv(spec, [*command, JOB_PATH]), {"PATH": "/usr/bin:/bin"}
     else:
         argv, child_env = [*command, str(job_path)], env
     logs = (CappedLog(own / "stdout.log"), CappedLog(own / "stderr.log"))
     try:
         proc = subprocess.Popen(argv, cwd="/", env=child_env, stdin=subprocess.DEVNULL, stdout=logs[0].write_fd,
-                                stderr=logs[1].write_fd, pass_fds=(theirs.fileno(),),
+                                stderr=logs[1].write_fd,
+                                pass_fds=(theirs.fileno(),) + ((bpf_fd,) if bpf_fd is not None else ()),
                                 preexec_fn=_preexec(limits, group.procs_files() if group else ()),
                                 start_new_session=True)
     except BaseException:
@@ -439,6 +451,8 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
         raise
     finally:
         theirs.close()
+        if bpf_fd is not None:
+            os.close(bpf_fd)
         for log in logs:
             log.started()
     return SandboxedProcess(proc, ours, run_dir, limits, kind=kind, isolation=isolation, logs=logs, job_path=job_path,
