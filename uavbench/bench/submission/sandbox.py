@@ -11,7 +11,7 @@ and the records stay in the harness's process (split.py). Two sandboxes (`choose
   bwrap (bubblewrap, bwrap.py; where it is installed and namespaces work: the default)
     * own pid namespace: nothing outlives the sandbox; own network namespace: loopback only
       (no TCP, UDP, raw or host Unix socket reaches out; abstract sockets are its own); own
-      IPC and UTS namespaces; no capabilities; a new session;
+      IPC and UTS namespaces; no capabilities; a new session; a seccomp filter (seccomp.py);
     * a root file system of read-only binds (the system's /usr, the linker's /etc files,
       Python, the installed packages, uavbench, the agent's archived file or its package),
       a new /proc, a minimal read-only /dev; nothing else of the host is there;
@@ -19,7 +19,8 @@ and the records stay in the harness's process (split.py). Two sandboxes (`choose
       the total size is capped, and what the agent leaves there is gone with its process;
     * a cleared environment (only the sandbox's own variables);
     * at most `max_processes` processes and threads (RLIMIT_NPROC, under an unprivileged uid:
-      a fresh one when the harness is root, the harness's own in a user namespace otherwise);
+      a fresh one when the harness is root, set by `setpriv` before Python starts, with every
+      capability dropped; the harness's own in a user namespace otherwise);
   landlock (the fallback, recorded as such with the reason)
     * where the kernel has Landlock (Linux >= 5.13; checked at run time, sent in the hello):
       no file may be created, written, removed or renamed outside the run folder (except
@@ -27,9 +28,26 @@ and the records stay in the harness's process (split.py). Two sandboxes (`choose
       bind/connect (Landlock ABI >= 4), and no signal to processes outside the sandbox
       (ABI >= 6); a Landlock-restricted process cannot ptrace one outside. Reading is not
       restricted; nor are UDP, raw and Unix sockets, the number of processes, or the run
-      folder's total size; a process that leaves the session can outlive it.
+      folder's total size; a process that leaves the session can outlive it unless a cgroup holds
+      the sandbox (then every process of the group is killed at the end). As root the child keeps
+      uid 0 but `setpriv` takes every capability (and the bounding set) away before Python starts.
 
   both
+    * a cgroup per sandbox (cgroup.py; v2, or v1 where only v1's controllers are there, made
+      under the harness's own group as root): `memory_mb` for all its processes and its tmpfs
+      files together, swap counted where the kernel allows (v1 memsw, v2 swap.max = 0), and
+      `max_processes` (+2 for bwrap's own) pids. The child joins it between fork and exec, so
+      everything it runs is counted; past the cap the kernel's OOM killer kills inside the
+      group, and the run is filed failed, "memory limit of ... for the whole sandbox exceeded"
+      (the harness checks the group's OOM kills before it files any cell of that process).
+      Where no group can be made (not root, no memory controller) the record's
+      `isolation["memory"]` says "not capped" and why, and so does the leaderboard;
+    * a seccomp filter where libseccomp is installed (seccomp.py: ptrace, mount, unshare, setns,
+      clone with namespace flags, bpf, perf_event_open, keyctl, io_uring, modules, ... fail with
+      EPERM); `isolation["syscalls"]` says which, or why there is none;
+    * no Python runs with a capability: as root, `setpriv` (util-linux) drops them all before
+      the interpreter starts; the boot code's first line reads /proc/self/status, sent in the
+      hello (`first_python`: Uid, Gid, Cap* of the sandbox's first Python process);
     * RLIMIT_AS (address space, `memory_mb`, per process): an allocation beyond it fails
       (MemoryError); RLIMIT_CPU (`cpu_s`): SIGXCPU, then SIGKILL 5 s later; RLIMIT_FSIZE
       (`file_size_mb`) and RLIMIT_CORE = 0; a wall-clock limit (`timeout_s`, kept by the
@@ -43,9 +61,10 @@ and the records stay in the harness's process (split.py). Two sandboxes (`choose
     * the watched folders (the leaderboard folder, the results store, the agent's file, the
       ledger) are compared before and after: a change rejects the submission.
 
-Not enforced by either: a memory total over the sandbox's processes (RLIMIT_AS is per
-process; the tmpfs run folder is memory too), CPU threads (the environment asks for one per
-BLAS/OpenMP pool), and no seccomp filter: a kernel bug is still an escape.
+Not enforced by either: a memory total where no cgroup can be made (then RLIMIT_AS, per
+process, is all; the record says so), CPU threads (the environment asks for one per BLAS/OpenMP
+pool), and the system calls the filter allows: it refuses a list, so a kernel bug in an allowed
+call is still an escape. A harness killed by SIGKILL leaves its sandboxes' empty cgroups behind.
 """
 
 from __future__ import annotations
