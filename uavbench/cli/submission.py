@@ -44,7 +44,9 @@ def _submit(args: argparse.Namespace) -> int:
         landlock = (f"writes confined to its run folder (Landlock ABI {enf['landlock_abi']})"
                     if enf.get("landlock_abi") else "writes not confined (no Landlock), checked afterwards")
         confined = f"Landlock ({enf.get('fallback') or 'chosen'}): {landlock}; no pid or network namespace"
-    print(f"  sandbox  {meta['sandbox']['wall_s']:.1f} s; {confined}; memory {meta['limits']['memory_mb']} MiB, "
+    whole = str(enf.get("memory") or "")
+    memory = "for the whole sandbox (cgroup)" if whole.startswith("cgroup") else "per process only (no cgroup)"
+    print(f"  sandbox  {meta['sandbox']['wall_s']:.1f} s; {confined}; memory {meta['limits']['memory_mb']} MiB {memory}, "
           f"wall clock {meta['limits']['timeout_s']:g} s")
     print(f"  budget   {meta['training_budget']}")
     for over in meta.get("wall_time_over_allowance") or []:
