@@ -18,6 +18,7 @@ the harness's user); where none can be made the sandbox runs without one, and th
 from __future__ import annotations
 
 import os
+import re
 import secrets
 import signal
 import time
@@ -228,7 +229,7 @@ def make_cgroup(label: str, *, memory_mb: int, max_processes: int) -> tuple[Sand
     if os.environ.get(CGROUP_ENV, "") == "off":
         return None, f"disabled (${CGROUP_ENV}=off)"
     mounts, own = _mounts(), _own_paths()
-    name = f"uavbench-{label}-{secrets.token_hex(4)}"
+    name = f"uavbench-{re.sub(r'[^A-Za-z0-9_.-]+', '_', label)[-24:]}-{secrets.token_hex(4)}"
     limit, max_pids = int(memory_mb) * _MB, int(max_processes) + PIDS_HEADROOM
     errors: list[str] = []
     for point, kind, _ in mounts:

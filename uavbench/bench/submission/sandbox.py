@@ -429,11 +429,6 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
     syscalls = describe_seccomp() if filtered else f"not filtered: {syscalls}"
     if filtered and kind == "landlock":
         job["seccomp"], syscalls = True, syscalls + " (loaded by the child before the agent is imported)"
-    group, why = make_cgroup(run_dir.name[-24:], memory_mb=int(limits.memory_mb), max_processes=int(limits.max_processes))
-    isolation = isolation_notes(kind, note, limits, uid, cgroup=group.describe() if group else (
-        f"not capped: {limits.memory_mb} MiB per process only (RLIMIT_AS); no cgroup: {why}"),
-                                privileges=privileges)
-    isolation["syscalls"] = syscalls
     ours, theirs = socket.socketpair()
     job["fd"] = theirs.fileno()
     fd, name = tempfile.mkstemp(prefix="job-", suffix=".json", dir=own)
@@ -453,6 +448,11 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
         argv, child_env = bwrap_argv(spec, [*command, JOB_PATH]), {"PATH": "/usr/bin:/bin"}
     else:
         argv, child_env = [*command, str(job_path)], env
+    # made last before the start, so that nothing between can leave it behind
+    group, why = make_cgroup(run_dir.name, memory_mb=int(limits.memory_mb), max_processes=int(limits.max_processes))
+    isolation = isolation_notes(kind, note, limits, uid, privileges=privileges, cgroup=group.describe() if group else
+                                f"not capped: {limits.memory_mb} MiB per process only (RLIMIT_AS); no cgroup: {why}")
+    isolation["syscalls"] = syscalls
     logs = (CappedLog(own / "stdout.log"), CappedLog(own / "stderr.log"))
     try:
         proc = subprocess.Popen(argv, cwd="/", env=child_env, stdin=subprocess.DEVNULL, stdout=logs[0].write_fd,
