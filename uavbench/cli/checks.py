@@ -68,7 +68,8 @@ _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,63}$")
 def NAME(text: str) -> str:  # noqa: N802 - used as an argparse type, like the constants above
     """A name that becomes a folder: 1-64 letters, digits, '.', '_', '-', not first; no path separator."""
     if not _NAME.match(text):
-        raise argparse.ArgumentTypeError(f"must be 1-64 letters, digits, '.', '_' or '-' (not first; no '/'), got {text!r}")
+        raise argparse.ArgumentTypeError(f"must be 1-64 letters, digits, '.', '_' or '-' (not first; no '/'), "
+                                         f"got {text!r}")
     return text
 
 
@@ -102,7 +103,8 @@ def _known_task(flag: str, task_id: str) -> None:
         task_spec(task_id)
     except (KeyError, ValueError) as exc:
         message = str(exc.args[0]) if exc.args else str(exc)
-        raise BadArgument(flag, message if "uavbench tasks" in message else f"{message} (`uavbench tasks` lists them)") from None
+        hint = "" if "uavbench tasks" in message else " (`uavbench tasks` lists them)"
+        raise BadArgument(flag, message + hint) from None
 
 
 def tasks_arg(dest: str, flag: str | None = None) -> Check:

@@ -46,7 +46,8 @@ def _submit(args: argparse.Namespace) -> int:
         confined = f"Landlock ({enf.get('fallback') or 'chosen'}): {landlock}; no pid or network namespace"
     whole = str(enf.get("memory") or "")
     memory = "for the whole sandbox (cgroup)" if whole.startswith("cgroup") else "per process only (no cgroup)"
-    print(f"  sandbox  {meta['sandbox']['wall_s']:.1f} s; {confined}; memory {meta['limits']['memory_mb']} MiB {memory}, "
+    print(f"  sandbox  {meta['sandbox']['wall_s']:.1f} s; {confined}; "
+          f"memory {meta['limits']['memory_mb']} MiB {memory}, "
           f"wall clock {meta['limits']['timeout_s']:g} s")
     print(f"  budget   {meta['training_budget']}")
     for over in meta.get("wall_time_over_allowance") or []:
@@ -80,8 +81,9 @@ def add_submit_command(subparsers: Any) -> None:
     p.add_argument("--seeds", nargs="+", type=SEED, default=None, help="training seeds (default: the tier's)")
     p.add_argument("--indices", nargs="+", type=INDEX, default=None, help="test task indices (default: the tier's)")
     p.add_argument("--out", type=Path, default=Path("leaderboards"), help="leaderboard folder (default: leaderboards)")
-    p.add_argument("--store", type=EXISTING_PATH, default=None, help="reference results to render with (default: runs/results.sqlite "
-                                                 "if it exists, else the leaderboard folder's records); only read")
+    p.add_argument("--store", type=EXISTING_PATH, default=None,
+                   help="reference results to render with (default: runs/results.sqlite if it exists, else the "
+                        "leaderboard folder's records); only read")
     p.add_argument("--memory-mb", type=POSITIVE_INT, default=None,
                    help="address-space limit of the sandbox, MiB (default: the tier's, 4096 for smoke and quick)")
     p.add_argument("--timeout", type=POSITIVE_FLOAT, default=None,

@@ -72,7 +72,8 @@ class SandboxCgroup:
         return self._field("memory.oom_control" if self.version == 1 else "memory.events", "oom_kill")
 
     def limit_hits(self) -> int:
-        """How often the group's usage reached its limit (v1 memory.failcnt or memsw.failcnt, v2 memory.events "max")."""
+        """How often the group's usage reached its limit (v1 memory.failcnt or memsw.failcnt, v2 memory.events
+        "max"); a hit is reclaim, not yet a kill."""
         if self.version == 2:
             return self._field("memory.events", "max")
         counts = [self._read(name).strip() for name in ("memory.failcnt", "memory.memsw.failcnt")]
@@ -134,7 +135,8 @@ class SandboxCgroup:
 
     def describe(self) -> str:
         """What the group caps, in words (the sandbox's record)."""
-        pids = f", at most {self.max_pids} processes and threads (pids.max)" if self.max_pids else ", processes not capped by it"
+        pids = (f", at most {self.max_pids} processes and threads (pids.max)" if self.max_pids
+                else ", processes not capped by it")
         return (f"cgroup v{self.version}: at most {self.limit_bytes // _MB} MiB for all of the sandbox's processes "
                 f"and its tmpfs files together ({'memory.max' if self.version == 2 else 'memory.limit_in_bytes'}; "
                 f"swap {self.swap}){pids}; the kernel's OOM killer acts inside the group only")

@@ -86,7 +86,7 @@ from typing import Any, Sequence
 from .cgroup import SandboxCgroup
 
 __all__ = ["Limits", "SandboxResult", "SandboxedProcess", "spawn_sandboxed", "rlimits_of", "choose_sandbox",
-           "SandboxUnavailable", "SANDBOXES", "harness_dir", "isolation_notes", "read_tail"]
+           "SandboxUnavailable", "SANDBOXES", "harness_dir", "isolation_notes", "read_tail", "memory_reason"]
 
 _MB = 1024 * 1024
 
@@ -289,8 +289,8 @@ class SandboxedProcess:
         group, self.cgroup = self.cgroup, None
         if group is not None:
             peak = group.peak_bytes()
-            self.memory = {"limit_mb": group.limit_bytes // _MB, "peak_mb": None if peak is None else round(peak / _MB, 1),
-                           "oom_kills": group.oom_kills(), "limit_hits": group.limit_hits(),
+            self.memory = {"limit_mb": group.limit_bytes // _MB,
+                           "peak_mb": None if peak is None else round(peak / _MB, 1), "oom_kills": group.oom_kills(), "limit_hits": group.limit_hits(),
                            "removed": group.remove()}
         for log in self.logs:
             log.join(2.0)
@@ -393,7 +393,8 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
     besides Python, the installed packages and uavbench: a folder the agent came from may hold
     anything (the leaderboard, a key file).
     """
-    from .bwrap import JOB_PATH, NUMBA_SEED_PATH, BwrapSpec, bwrap_argv, drop_argv, find_setpriv, fresh_uid, readable_paths
+    from .bwrap import (JOB_PATH, NUMBA_SEED_PATH, BwrapSpec, bwrap_argv, drop_argv, find_setpriv, fresh_uid,
+                        readable_paths)
     from .cgroup import make_cgroup
     from .seccomp import describe as describe_seccomp, seccomp_status, write_bpf
     from .logcap import CappedLog
@@ -420,7 +421,8 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
     if uid is not None:  # bwrap_status made sure setpriv is there
         command, privileges = [*drop_argv(uid), *command], f"uid {uid} (setpriv, before Python starts): no capabilities"
     elif root and find_setpriv() is not None:  # the Landlock fallback as root: uid 0, but no capability at all
-        command, privileges = [*drop_argv(None), *command], "uid 0 without any capability (setpriv, before Python starts)"
+        command = [*drop_argv(None), *command]
+        privileges = "uid 0 without any capability (setpriv, before Python starts)"
     elif root:
         privileges = "root with every capability: setpriv (util-linux) is not installed"
     else:

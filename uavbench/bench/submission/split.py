@@ -32,8 +32,8 @@ from ..protocol.job import Job, failure_record
 from ..protocol.phases import run_job
 from ..protocol.planning import baselines, test_indices
 from .remote import AgentError, AgentProcessLost, RemoteHost
-from .sandbox import (Limits, SandboxResult, choose_sandbox, harness_dir, isolation_notes, read_tail, rlimits_of,
-                      spawn_sandboxed)
+from .sandbox import (Limits, SandboxedProcess, SandboxResult, choose_sandbox, harness_dir, isolation_notes, read_tail,
+                      rlimits_of, spawn_sandboxed)
 from .watch import changed_paths, snapshot
 from ..results.store import Store
 from ..protocol.tiers import get_tier
@@ -187,7 +187,7 @@ def run_split(agent_ref: str, tasks: Sequence[str], tier: str, *, run_dir: Path,
         t0 = time.monotonic()
         wall_deadline = t0 + limits.timeout_s
 
-        children: list[Any] = []
+        children: list[SandboxedProcess] = []  # every sandbox started, for what its cgroup saw
 
         def connect() -> RemoteHost:
             child = spawn_sandboxed(run_dir, limits, extra_paths=extra_paths, landlock=landlock, sandbox=kind,
