@@ -107,10 +107,7 @@ def test_bad_input_exits_2_with_one_line_before_writing_anything(argv, flag, all
     monkeypatch.chdir(tmp_path)
     (tmp_path / "existing").mkdir()
     before = _tree(tmp_path)
-    try:
-        code = main(argv)
-    except SystemExit as exc:  # argparse's own refusals
-        code = exc.code
+    code = main(argv)
     err = capsys.readouterr().err.strip()
     assert code == 2, err
     assert len(err.splitlines()) == 1, err

@@ -50,7 +50,7 @@ def test_selection_per_agent_and_clear_errors(record_dir, tmp_path, capsys):
     assert len(select_records([record_dir], per_agent=1)) == 1
     assert select_records([record_dir], agents=["tour"]) == []
     assert cli_main(["recheck", str(tmp_path / "missing")]) == 2
-    assert "no records at" in capsys.readouterr().err
+    assert "argument paths: " in capsys.readouterr().err  # refused by the command's checks, before any work
     assert cli_main(["recheck", str(record_dir), "--agents", "tour"]) == 2
     assert "no finished records" in capsys.readouterr().err
 
@@ -94,4 +94,4 @@ def test_a_non_learning_agent_fails_on_any_record_that_differs(record_dir):
 
 def test_per_agent_below_one_is_refused(record_dir, capsys):
     assert cli_main(["recheck", str(record_dir), "--per-agent", "0"]) == 2
-    assert "--per-agent must be at least 1" in capsys.readouterr().err
+    assert "argument --per-agent: must be an integer >= 1" in capsys.readouterr().err
