@@ -85,15 +85,19 @@ def density_records() -> list[dict]:
 TEST_KEY = b"test-signing-key"
 
 
+CAPPED = "cgroup v1: at most 4096 MiB for all of the sandbox's processes and its tmpfs files together"
+
+
 def write_submission(root: Path, name: str, js: list[float], *, key: bytes | None = TEST_KEY,
-                     wall_s: float = 1.0) -> dict:
-    """A submission folder as `submit` leaves it, signed with `key` (None: unsigned); returns its metadata."""
+                     wall_s: float = 1.0, memory: str = CAPPED) -> dict:
+    """A submission folder as `submit` leaves it, signed with `key` (None: unsigned); returns its metadata.
+    `memory`: what its sandbox's record says of the whole sandbox's memory."""
     folder = root / "submissions" / name
     folder.mkdir(parents=True)
     results = [dict(record("learner", "uavbench/paper-v0", k // 2, k % 2, j), agent_ref="../agent/x.py:X",
                     wall_s=wall_s) for k, j in enumerate(js)]
     meta = {"name": name, "status": "accepted", "results": results, "results_sha256": results_sha256(results),
-            "sandbox": {"kind": "bwrap"}}
+            "sandbox": {"kind": "bwrap", "enforcement": {"memory": memory}}}
     if key is not None:
         meta["signature"] = sign(meta, key)
     (folder / "metadata.json").write_text(json.dumps(meta))
@@ -380,6 +384,17 @@ def test_an_unsigned_submission_without_a_ledger_is_not_ranked(tmp_path):
     render_leaderboard(paper_records(), out, plots=False, html=False)
     assert not any(label.startswith("nobody-knows") for label in _ranked(out))
     assert "nothing vouches for its results" in (out / "README.md").read_text()
+
+
+def test_a_submission_without_a_whole_sandbox_memory_cap_says_so(tmp_path):
+    out = tmp_path / "lb"
+    write_submission(out, "uncapped", [5500.0] * 4,
+                     memory="not capped: 4096 MiB per process only (RLIMIT_AS); no cgroup: Permission denied")
+    render_leaderboard(paper_records(), out, plots=False, html=False, key=TEST_KEY)
+    md = (out / "paper" / "LEADERBOARD.md").read_text()
+    assert ("- ‡ uncapped (submission): sandbox bwrap; training budget self-reported (counted in the agent's own "
+            "process, which the agent controls); whole-sandbox memory not capped, RLIMIT_AS per process only "
+            "(no cgroup: Permission denied)") in md
 
 
 def test_wall_time_over_the_tiers_allowance_is_marked_a_violation(tmp_path):
