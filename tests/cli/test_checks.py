@@ -16,7 +16,7 @@ SEED, INT1, POS, NONNEG = "an integer >= 0 (a seed)", "an integer >= 1", "a fini
 INDEX = "an integer >= 0 (an index inside the split)"
 OUTSIDE = "is outside the test split of"
 NAME = "letters, digits, '.', '_' or '-'"
-MISSING = "does not exist"
+MISSING = "no such folder or file (it must exist)"
 
 # (command line, the argument it names, what the message says is allowed or wrong); "existing" is a folder
 # the test makes first, "o" one the command would make

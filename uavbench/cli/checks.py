@@ -77,7 +77,7 @@ def EXISTING_PATH(text: str) -> Path:  # noqa: N802
     """A path that must exist already (read, never made)."""
     path = Path(text)
     if not text or not path.exists():
-        raise argparse.ArgumentTypeError(f"{text!r} does not exist")
+        raise argparse.ArgumentTypeError(f"{text!r}: no such folder or file (it must exist)")
     return path
 
 
