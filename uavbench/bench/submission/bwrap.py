@@ -45,7 +45,7 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 __all__ = ["BwrapSpec", "bwrap_argv", "bwrap_status", "find_bwrap", "readable_paths", "SHM_BYTES", "JOB_PATH",
-           "NUMBA_SEED_PATH", "fresh_uid", "find_setpriv", "drop_argv"]
+           "NUMBA_SEED_PATH", "fresh_uid", "find_setpriv", "drop_argv", "privilege_drop"]
 
 #: Size of the sandbox's /dev/shm (POSIX shared memory, multiprocessing's semaphores).
 SHM_BYTES = 64 * 1024 * 1024
@@ -96,6 +96,18 @@ def drop_argv(uid: int | None, *, setpriv: str | None = None) -> list[str]:
         raise FileNotFoundError("setpriv (util-linux) is not installed")
     ids = [f"--reuid={uid}", f"--regid={uid}", "--clear-groups"] if uid is not None else []
     return [exe, *ids, "--inh-caps=-all", "--ambient-caps=-all", "--bounding-set=-all", "--no-new-privs", "--"]
+
+
+def privilege_drop(kind: str, uid: int | None) -> tuple[list[str], str]:
+    """(the command's prefix, how the sandbox's processes run, in words) for a sandbox of `kind`: bwrap as root
+    becomes `uid`; the Landlock fallback as root keeps uid 0 without any capability; a non-root harness has none."""
+    if uid is not None:  # bwrap_status made sure setpriv is there
+        return drop_argv(uid), f"uid {uid} (setpriv, before Python starts): no capabilities"
+    if os.geteuid() != 0:
+        return [], f"uid {os.getuid()}" + (" in a user namespace" if kind == "bwrap" else "") + ": no capabilities"
+    if find_setpriv() is not None:
+        return drop_argv(None), "uid 0 without any capability (setpriv, before Python starts)"
+    return [], "root with every capability: setpriv (util-linux) is not installed"
 
 
 def fresh_uid() -> int:

@@ -393,8 +393,7 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
     besides Python, the installed packages and uavbench: a folder the agent came from may hold
     anything (the leaderboard, a key file).
     """
-    from .bwrap import (JOB_PATH, NUMBA_SEED_PATH, BwrapSpec, bwrap_argv, drop_argv, find_setpriv, fresh_uid,
-                        readable_paths)
+    from .bwrap import JOB_PATH, NUMBA_SEED_PATH, BwrapSpec, bwrap_argv, fresh_uid, privilege_drop, readable_paths
     from .cgroup import make_cgroup
     from .seccomp import describe as describe_seccomp, seccomp_status, write_bpf
     from .logcap import CappedLog
@@ -406,8 +405,7 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
     own = harness_dir(run_dir)
     own.mkdir(mode=0o755, exist_ok=True)
     env = _child_env(run_dir, python, harness_pythonpath=kind != "bwrap")
-    root = os.geteuid() == 0
-    uid = fresh_uid() if kind == "bwrap" and root else None
+    uid = fresh_uid() if kind == "bwrap" and os.geteuid() == 0 else None
     job: dict[str, Any] = {"kind": "agent-host", "run_dir": str(run_dir), "landlock": bool(landlock),
                            "extra_paths": [str(p) for p in extra_paths], "sandbox": kind}
     seed = own / "numba-seed"
@@ -417,16 +415,8 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
         job.update(parent_pid=None, max_processes=int(limits.max_processes), numba_seed=NUMBA_SEED_PATH)
     else:
         job.update(parent_pid=os.getpid(), numba_seed=str(seed))
-    command = [python, "-c", bootstrap_code()]
-    if uid is not None:  # bwrap_status made sure setpriv is there
-        command, privileges = [*drop_argv(uid), *command], f"uid {uid} (setpriv, before Python starts): no capabilities"
-    elif root and find_setpriv() is not None:  # the Landlock fallback as root: uid 0, but no capability at all
-        command = [*drop_argv(None), *command]
-        privileges = "uid 0 without any capability (setpriv, before Python starts)"
-    elif root:
-        privileges = "root with every capability: setpriv (util-linux) is not installed"
-    else:
-        privileges = (f"uid {os.getuid()}" + (" in a user namespace" if kind == "bwrap" else "") + ": no capabilities")
+    prefix, privileges = privilege_drop(kind, uid)
+    command = [*prefix, python, "-c", bootstrap_code()]
     filtered, syscalls = seccomp_status()
     syscalls = describe_seccomp() if filtered else f"not filtered: {syscalls}"
     if filtered and kind == "landlock":
