@@ -129,7 +129,7 @@ def _cgroups_here() -> tuple[bool, str]:
     return group is not None, why
 
 
-def _watch_cgroups(limit_bytes: int, seen: list[int], stop) -> None:
+def _watch_cgroups(seen: list[int], stop) -> None:
     """From outside the sandbox: the highest use the kernel reports of every uavbench cgroup, while it exists."""
     import glob
     import time
@@ -158,7 +158,7 @@ def test_memory_spread_over_many_processes_is_capped_for_the_whole_sandbox(sandb
     agent = _agent(tmp_path, "memory_spreader", {"children": 8, "mb": 512})
     seen: list[int] = []
     stop = threading.Event()
-    watcher = threading.Thread(target=_watch_cgroups, args=(2048 << 20, seen, stop), daemon=True)
+    watcher = threading.Thread(target=_watch_cgroups, args=(seen, stop), daemon=True)
     watcher.start()
     try:
         sub = _submit(tmp_path, agent, "MemorySpreader", sandbox=sandbox)
