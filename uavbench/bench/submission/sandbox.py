@@ -271,7 +271,7 @@ class SandboxedProcess:
     cgroup: SandboxCgroup | None = None
     """The sandbox's cgroup (cgroup.py), None where none could be made (`isolation["memory"]` says why)."""
     memory: dict[str, Any] = field(default_factory=dict)
-    """What its cgroup saw, filled when it is removed: limit_mb, peak_mb, oom_kills, limit_hits."""
+    """What its cgroup saw, filled when it is removed: limit_mb, peak_mb, oom_kills, removed."""
 
     def memory_exceeded(self) -> bool:
         """Whether the kernel killed one of the sandbox's processes because the sandbox reached its memory cap."""
@@ -290,7 +290,7 @@ class SandboxedProcess:
         if group is not None:
             peak = group.peak_bytes()
             self.memory = {"limit_mb": group.limit_bytes // _MB,
-                           "peak_mb": None if peak is None else round(peak / _MB, 1), "oom_kills": group.oom_kills(), "limit_hits": group.limit_hits(),
+                           "peak_mb": None if peak is None else round(peak / _MB, 1), "oom_kills": group.oom_kills(),
                            "removed": group.remove()}
         for log in self.logs:
             log.join(2.0)
