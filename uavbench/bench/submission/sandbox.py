@@ -11,7 +11,7 @@ and the records stay in the harness's process (split.py). Two sandboxes (`choose
   bwrap (bubblewrap, bwrap.py; where it is installed and namespaces work: the default)
     * own pid namespace: nothing outlives the sandbox; own network namespace: loopback only
       (no TCP, UDP, raw or host Unix socket reaches out; abstract sockets are its own); own
-      IPC and UTS namespaces; no capabilities; a new session;
+      IPC and UTS namespaces; no capabilities; a new session; a seccomp filter (seccomp.py);
     * a root file system of read-only binds (the system's /usr, the linker's /etc files,
       Python, the installed packages, uavbench, the agent's archived file or its package),
       a new /proc, a minimal read-only /dev; nothing else of the host is there;
@@ -19,7 +19,8 @@ and the records stay in the harness's process (split.py). Two sandboxes (`choose
       the total size is capped, and what the agent leaves there is gone with its process;
     * a cleared environment (only the sandbox's own variables);
     * at most `max_processes` processes and threads (RLIMIT_NPROC, under an unprivileged uid:
-      a fresh one when the harness is root, the harness's own in a user namespace otherwise);
+      a fresh one when the harness is root, set by `setpriv` before Python starts, with every
+      capability dropped; the harness's own in a user namespace otherwise);
   landlock (the fallback, recorded as such with the reason)
     * where the kernel has Landlock (Linux >= 5.13; checked at run time, sent in the hello):
       no file may be created, written, removed or renamed outside the run folder (except
@@ -27,9 +28,26 @@ and the records stay in the harness's process (split.py). Two sandboxes (`choose
       bind/connect (Landlock ABI >= 4), and no signal to processes outside the sandbox
       (ABI >= 6); a Landlock-restricted process cannot ptrace one outside. Reading is not
       restricted; nor are UDP, raw and Unix sockets, the number of processes, or the run
-      folder's total size; a process that leaves the session can outlive it.
+      folder's total size; a process that leaves the session can outlive it unless a cgroup holds
+      the sandbox (then every process of the group is killed at the end). As root the child keeps
+      uid 0 but `setpriv` takes every capability (and the bounding set) away before Python starts.
 
   both
+    * a cgroup per sandbox (cgroup.py; v2, or v1 where only v1's controllers are there, made
+      under the harness's own group as root): `memory_mb` for all its processes and its tmpfs
+      files together, swap counted where the kernel allows (v1 memsw, v2 swap.max = 0), and
+      `max_processes` (+2 for bwrap's own) pids. The child joins it between fork and exec, so
+      everything it runs is counted; past the cap the kernel's OOM killer kills inside the
+      group, and the run is filed failed, "memory limit of ... for the whole sandbox exceeded"
+      (the harness checks the group's OOM kills before it files any cell of that process).
+      Where no group can be made (not root, no memory controller) the record's
+      `isolation["memory"]` says "not capped" and why, and so does the leaderboard;
+    * a seccomp filter where libseccomp is installed (seccomp.py: ptrace, mount, unshare, setns,
+      clone with namespace flags, bpf, perf_event_open, keyctl, io_uring, modules, ... fail with
+      EPERM); `isolation["syscalls"]` says which, or why there is none;
+    * no Python runs with a capability: as root, `setpriv` (util-linux) drops them all before
+      the interpreter starts; the boot code's first line reads /proc/self/status, sent in the
+      hello (`first_python`: Uid, Gid, Cap* of the sandbox's first Python process);
     * RLIMIT_AS (address space, `memory_mb`, per process): an allocation beyond it fails
       (MemoryError); RLIMIT_CPU (`cpu_s`): SIGXCPU, then SIGKILL 5 s later; RLIMIT_FSIZE
       (`file_size_mb`) and RLIMIT_CORE = 0; a wall-clock limit (`timeout_s`, kept by the
@@ -43,9 +61,10 @@ and the records stay in the harness's process (split.py). Two sandboxes (`choose
     * the watched folders (the leaderboard folder, the results store, the agent's file, the
       ledger) are compared before and after: a change rejects the submission.
 
-Not enforced by either: a memory total over the sandbox's processes (RLIMIT_AS is per
-process; the tmpfs run folder is memory too), CPU threads (the environment asks for one per
-BLAS/OpenMP pool), and no seccomp filter: a kernel bug is still an escape.
+Not enforced by either: a memory total where no cgroup can be made (then RLIMIT_AS, per
+process, is all; the record says so), CPU threads (the environment asks for one per BLAS/OpenMP
+pool), and the system calls the filter allows: it refuses a list, so a kernel bug in an allowed
+call is still an escape. A harness killed by SIGKILL leaves its sandboxes' empty cgroups behind.
 """
 
 from __future__ import annotations
@@ -64,8 +83,10 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
+from .cgroup import SandboxCgroup
+
 __all__ = ["Limits", "SandboxResult", "SandboxedProcess", "spawn_sandboxed", "rlimits_of", "choose_sandbox",
-           "SandboxUnavailable", "SANDBOXES", "harness_dir", "isolation_notes", "read_tail"]
+           "SandboxUnavailable", "SANDBOXES", "harness_dir", "isolation_notes", "read_tail", "memory_reason"]
 
 _MB = 1024 * 1024
 
@@ -191,10 +212,19 @@ def _child_env(run_dir: Path, python: str, *, harness_pythonpath: bool) -> dict[
 
 
 
-def _preexec(limits: Limits):
+def _preexec(limits: Limits, procs_files: Sequence[str] = ()):
+    """The child's set-up between fork and exec: it joins its cgroup (so that everything it runs, bwrap
+    and setpriv first, is counted there), then its umask and resource limits."""
     def apply() -> None:
         import resource
 
+        pid = str(os.getpid()).encode()
+        for path in procs_files:
+            fd = os.open(path, os.O_WRONLY)
+            try:
+                os.write(fd, pid)
+            finally:
+                os.close(fd)
         os.umask(0o077)
         mem = int(limits.memory_mb) * _MB
         resource.setrlimit(resource.RLIMIT_AS, (mem, mem))
@@ -238,14 +268,30 @@ class SandboxedProcess:
     """What the harness arranged (recorded in the submission; the child's own hello adds Landlock's part)."""
     logs: tuple[Any, ...] = ()
     job_path: Path | None = None
+    cgroup: SandboxCgroup | None = None
+    """The sandbox's cgroup (cgroup.py), None where none could be made (`isolation["memory"]` says why)."""
+    memory: dict[str, Any] = field(default_factory=dict)
+    """What its cgroup saw, filled when it is removed: limit_mb, peak_mb, oom_kills, removed."""
+
+    def memory_exceeded(self) -> bool:
+        """Whether the kernel killed one of the sandbox's processes because the sandbox reached its memory cap."""
+        if self.cgroup is not None:
+            return self.cgroup.exceeded()
+        return int(self.memory.get("oom_kills") or 0) > 0
 
     def kill(self) -> None:
-        """SIGKILL the child's whole session (its own children too), reap it and close the socket."""
+        """SIGKILL the child's whole session (its own children too) and its cgroup, reap it, close the socket."""
         try:
             os.killpg(self.proc.pid, signal.SIGKILL)
         except (ProcessLookupError, PermissionError):
             pass
         self.proc.wait()
+        group, self.cgroup = self.cgroup, None
+        if group is not None:
+            peak = group.peak_bytes()
+            self.memory = {"limit_mb": group.limit_bytes // _MB,
+                           "peak_mb": None if peak is None else round(peak / _MB, 1), "oom_kills": group.oom_kills(),
+                           "removed": group.remove()}
         for log in self.logs:
             log.join(2.0)
         self.sock.close()
@@ -273,6 +319,8 @@ class SandboxedProcess:
             sig = rc - 128  # bwrap's init reports its child's death by a signal as 128 + the signal
         if sig == signal.SIGXCPU:
             return "cpu", f"CPU-time limit of {self.limits.cpu_limit_s} s exceeded (RLIMIT_CPU)"
+        if self.memory_exceeded():
+            return "memory", memory_reason(self.limits.memory_mb)
         if _memory_hint(stderr):
             return "memory", f"memory limit of {self.limits.memory_mb} MiB exceeded (RLIMIT_AS): {_last_line(stderr)}"
         if sig == signal.SIGKILL:
@@ -287,10 +335,20 @@ class SandboxedProcess:
         return "error", f"the agent's process died (exit code {rc}); its last output: {_last_line(stderr)}"
 
 
-def isolation_notes(kind: str, note: str, limits: Limits, uid: int | None) -> dict[str, Any]:
-    """What the harness arranges for one child, in words (recorded in the submission's metadata)."""
+def memory_reason(memory_mb: int) -> str:
+    """The failure reason of a sandbox whose cgroup reached its memory cap."""
+    return (f"memory limit of {memory_mb} MiB for the whole sandbox exceeded (cgroup): the kernel killed one of "
+            "its processes")
+
+
+def isolation_notes(kind: str, note: str, limits: Limits, uid: int | None, *, cgroup: str = "",
+                    privileges: str = "") -> dict[str, Any]:
+    """What the harness arranges for one child, in words (recorded in the submission's metadata).
+    `cgroup`: its cgroup's description, or "not capped: why" where it has none; `privileges`: how it runs."""
+    whole = {"memory": cgroup or f"not capped: {limits.memory_mb} MiB per process only (RLIMIT_AS)",
+             "privileges": privileges}
     if kind == "bwrap":
-        return {
+        return {**whole,
             "sandbox": "bwrap", "bwrap": note,
             "processes": (f"own pid namespace (nothing outlives the sandbox); at most {limits.max_processes} "
                           f"(RLIMIT_NPROC under uid {uid if uid is not None else os.getuid()}"
@@ -304,9 +362,11 @@ def isolation_notes(kind: str, note: str, limits: Limits, uid: int | None) -> di
             "devices": "a minimal read-only /dev (null, zero, full, random, urandom, tty; no /dev/kmsg)",
         }
     return {
-        "sandbox": "landlock", "fallback": note,
-        "processes": "own session only, not capped (RLIMIT_NPROC is not set: without a user namespace it would "
-                     "count every process of the harness's user); a process that leaves the session may outlive it",
+        **whole, "sandbox": "landlock", "fallback": note,
+        "processes": (f"own session and cgroup: at most {limits.max_processes} (pids.max), and every process of the "
+                      "cgroup is killed at the end, one that left the session too" if "pids.max" in cgroup else
+                      "own session only, not capped (RLIMIT_NPROC is not set: without a user namespace it would "
+                      "count every process of the harness's user); a process that leaves the session may outlive it"),
         "network": "TCP blocked where Landlock ABI >= 4; UDP, raw and Unix sockets allowed",
         "files": "reading is not restricted",
         "writable": "the run folder and /dev/shm where Landlock works (no total size cap)",
@@ -333,7 +393,9 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
     besides Python, the installed packages and uavbench: a folder the agent came from may hold
     anything (the leaderboard, a key file).
     """
-    from .bwrap import JOB_PATH, NUMBA_SEED_PATH, BwrapSpec, bwrap_argv, fresh_uid, readable_paths
+    from .bwrap import JOB_PATH, NUMBA_SEED_PATH, BwrapSpec, bwrap_argv, fresh_uid, privilege_drop, readable_paths
+    from .cgroup import make_cgroup
+    from .seccomp import describe as describe_seccomp, seccomp_status, write_bpf
     from .logcap import CappedLog
     from .sandbox_boot import bootstrap_code
 
@@ -350,9 +412,15 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
     if not seed.is_dir():
         _seed_numba_cache(seed)
     if kind == "bwrap":
-        job.update(parent_pid=None, drop_to=uid, max_processes=int(limits.max_processes), numba_seed=NUMBA_SEED_PATH)
+        job.update(parent_pid=None, max_processes=int(limits.max_processes), numba_seed=NUMBA_SEED_PATH)
     else:
         job.update(parent_pid=os.getpid(), numba_seed=str(seed))
+    prefix, privileges = privilege_drop(kind, uid)
+    command = [*prefix, python, "-c", bootstrap_code()]
+    filtered, syscalls = seccomp_status()
+    syscalls = describe_seccomp() if filtered else f"not filtered: {syscalls}"
+    if filtered and kind == "landlock":
+        job["seccomp"], syscalls = True, syscalls + " (loaded by the child before the agent is imported)"
     ours, theirs = socket.socketpair()
     job["fd"] = theirs.fileno()
     fd, name = tempfile.mkstemp(prefix="job-", suffix=".json", dir=own)
@@ -360,31 +428,46 @@ def spawn_sandboxed(run_dir: str | Path, limits: Limits = Limits(), *, extra_pat
         json.dump(job, fh, indent=1, sort_keys=True)
     job_path = Path(name)
     job_path.chmod(0o644)
-    command = [python, "-c", bootstrap_code()]
+    bpf_fd: int | None = None
     if kind == "bwrap":
+        if filtered:
+            bpf = write_bpf(job_path.with_suffix(".bpf"))
+            bpf_fd = os.open(bpf, os.O_RDONLY)
+            bpf.unlink()
         spec = BwrapSpec(run_dir, int(limits.disk_mb) * _MB, readable_paths(python, readable), env,
                          binds=[(job_path, JOB_PATH), (seed, NUMBA_SEED_PATH)],
-                         as_root=uid is not None)
+                         as_root=uid is not None, seccomp_fd=bpf_fd)
         argv, child_env = bwrap_argv(spec, [*command, JOB_PATH]), {"PATH": "/usr/bin:/bin"}
     else:
         argv, child_env = [*command, str(job_path)], env
+    # made last before the start, so that nothing between can leave it behind
+    group, why = make_cgroup(run_dir.name, memory_mb=int(limits.memory_mb), max_processes=int(limits.max_processes))
+    isolation = isolation_notes(kind, note, limits, uid, privileges=privileges, cgroup=group.describe() if group else
+                                f"not capped: {limits.memory_mb} MiB per process only (RLIMIT_AS); no cgroup: {why}")
+    isolation["syscalls"] = syscalls
     logs = (CappedLog(own / "stdout.log"), CappedLog(own / "stderr.log"))
     try:
         proc = subprocess.Popen(argv, cwd="/", env=child_env, stdin=subprocess.DEVNULL, stdout=logs[0].write_fd,
-                                stderr=logs[1].write_fd, pass_fds=(theirs.fileno(),), preexec_fn=_preexec(limits),
+                                stderr=logs[1].write_fd,
+                                pass_fds=(theirs.fileno(),) + ((bpf_fd,) if bpf_fd is not None else ()),
+                                preexec_fn=_preexec(limits, group.procs_files() if group else ()),
                                 start_new_session=True)
     except BaseException:
         ours.close()
         job_path.unlink(missing_ok=True)
+        if group is not None:
+            group.remove()
         for log in logs:
             log.join(0.1)
         raise
     finally:
         theirs.close()
+        if bpf_fd is not None:
+            os.close(bpf_fd)
         for log in logs:
             log.started()
-    return SandboxedProcess(proc, ours, run_dir, limits, kind=kind, isolation=isolation_notes(kind, note, limits, uid),
-                            logs=logs, job_path=job_path)
+    return SandboxedProcess(proc, ours, run_dir, limits, kind=kind, isolation=isolation, logs=logs, job_path=job_path,
+                            cgroup=group)
 
 
 def harness_dir(run_dir: str | Path) -> Path:
