@@ -85,6 +85,46 @@ def test_v1_views_agree_until_a_uav_senses_a_difference(seed: int, n: int, moved
             assert _same(_view(env_a, obs_a), _view(env_b, obs_b)), f"a difference leaked before it was sensed ({cell})"
 
 
+def _fly_pair(task_a, task_b, obs_mode: str, steps: int, seed: int = 0) -> tuple[bool, int]:
+    """Fly one random action sequence on both; (views equal at the first observation, steps checked equal)."""
+    differs = [x != y for x, y in zip(_cell_contents(task_a), _cell_contents(task_b))]
+    env_a = uavbench.parallel_env(task=task_a, obs_mode=obs_mode)
+    env_b = uavbench.parallel_env(task=task_b, obs_mode=obs_mode)
+    obs_a, _ = env_a.reset()
+    obs_b, _ = env_b.reset()
+    first = _same(_view(env_a, obs_a), _view(env_b, obs_b))
+    rng = np.random.default_rng(seed)
+    k = env_a.unwrapped.scenario.n_uavs
+    checked = 0
+    for _ in range(steps):
+        if not env_a.agents:
+            break
+        actions = {f"uav_{i}": int(rng.integers(4)) for i in range(k)}
+        obs_a, *_ = env_a.step(actions)
+        obs_b, *_ = env_b.step(actions)
+        know = env_a.knowledge
+        if any(know.sensed[0, c] and differs[c] for c in know.uav_cell[0]):
+            break
+        assert _same(_view(env_a, obs_a), _view(env_b, obs_b)), f"{task_a.task_id}: a difference leaked unsensed"
+        checked += 1
+    return first, checked
+
+
+@pytest.mark.parametrize("task_id", [i for i in uavbench.tasks.list_tasks() if i.endswith("-v1")])
+@pytest.mark.parametrize("obs_mode", ["paper", "grid"])
+def test_every_v1_variant_hides_what_was_not_sensed(task_id: str, obs_mode: str) -> None:
+    """Task 0's deployment map with two post-disaster maps (its own, and one where every moved sensor moved the
+    other way): alike until a UAV senses a cell where they differ; the same pair under v0 differs at once."""
+    a = make_task(task_id, "test", 0)
+    mirrored = np.clip(2 * a.before - a.after, 0.0, a.params.area_side_m)
+    b = dataclasses.replace(a, after=mirrored)
+    runs = [_fly_pair(a, b, obs_mode, steps=60, seed=seed) for seed in range(4)]
+    assert all(first for first, _ in runs) and max(checked for _, checked in runs) >= 1
+    first_v0, _ = _fly_pair(dataclasses.replace(a, information="full"), dataclasses.replace(b, information="full"),
+                            obs_mode, steps=0)
+    assert not first_v0
+
+
 @pytest.mark.parametrize("obs_mode", ["paper", "grid"])
 def test_v0_views_differ_at_the_first_observation(obs_mode: str) -> None:
     task_a, task_b = _pair(3, 12, 2, "full")
