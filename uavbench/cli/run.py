@@ -45,7 +45,7 @@ def _run(args: argparse.Namespace) -> int:
                 table.append([name, f"{r.ok}/{r.runs}", ci_text(r.J), num_text(r.J_iqm and r.J_iqm.value),
                               num_text(r.gap and r.gap.value, 3), ci_text(r.normalized, 3),
                               num_text(r.zero_shot_J), num_text(r.adapt_auc), poi])
-            protocol = "" if "(protocol-" in group else "protocol v0, "
+            protocol = "" if "(protocol-" in group or group == "overall" else "protocol v0, "
             print_table(f"{group}: {protocol}tier {tier.name}, {seeds} seed(s) (J: lower is better; "
                         "normalized: 0 = random, 1 = the lower bound)", header, table, [])
         print("* privileged: knows the sensor map.  P(impr.): probability of a lower J than the best reference."
