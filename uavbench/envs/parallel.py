@@ -10,14 +10,14 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
 from .config import resolve_scenario
-from .session import SimSession, check_action, hidden_sim
+from .session import SessionViews, SimSession, check_action
 
 __all__ = ["AoIParallelEnv", "parallel_env", "env", "raw_env", "ENV_NAME"]
 
 ENV_NAME = "uavbench_aoi_v0"
 
 
-class AoIParallelEnv(ParallelEnv):
+class AoIParallelEnv(SessionViews, ParallelEnv):
     """UAV fresh-data collection: K UAVs fly over a grid of cells and collect sensor packets.
 
     ## Agents
@@ -89,18 +89,6 @@ class AoIParallelEnv(ParallelEnv):
         self._action_spaces = {a: spaces.Discrete(4) for a in self.possible_agents}
         self.agents: list[str] = []
         self._actions = np.zeros(scenario.n_uavs, dtype=np.int64)
-
-    @property
-    def sim(self):
-        """The underlying `BatchedSim` (B = 1); read it, never write it. Under the "discover" information
-        model it holds the true map, so it is not handed out: read `knowledge` instead."""
-        return hidden_sim(self._session.sim, self._session.scenario)
-
-    @property
-    def knowledge(self):
-        """What an agent may know now (`uavbench.core.belief.KnowledgeView`, B = 1): the clock, the UAVs,
-        the sensors' generation times, the deployment map and the belief."""
-        return self._session.sim.knowledge()
 
     def observation_space(self, agent: str) -> spaces.Box:
         return self._observation_spaces[agent]

@@ -12,12 +12,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..core.belief import KnowledgeView
 from ..core.dynamics import BatchedSim
 from ..core.observe import make_observer
 from .config import Scenario
 from .render import FrameRenderer, save_trajectory_png
 
-__all__ = ["SimSession", "episode_stats", "check_action", "hidden_sim", "HiddenMapError", "PLACEHOLDER_ACTION",
+__all__ = ["SimSession", "SessionViews", "episode_stats", "check_action", "hidden_sim", "HiddenMapError",
+           "PLACEHOLDER_ACTION",
            "EPISODE_PREFIX"]
 
 #: The one action a busy UAV's `action_mask` allows. The env ignores a busy UAV's action whatever it
@@ -69,6 +71,24 @@ def hidden_sim(sim: BatchedSim, scenario: Scenario) -> BatchedSim:
             "times) or env.episode_stats() instead"
         )
     return sim
+
+
+class SessionViews:
+    """The `sim` and `knowledge` properties of the scalar envs (PettingZoo and Gymnasium), over `self._session`."""
+
+    _session: "SimSession"
+
+    @property
+    def sim(self) -> BatchedSim:
+        """The underlying `BatchedSim` (B = 1); read it, never write it. Under the "discover" information
+        model it holds the true map, so it is not handed out: read `knowledge` instead."""
+        return hidden_sim(self._session.sim, self._session.scenario)
+
+    @property
+    def knowledge(self) -> KnowledgeView:
+        """What an agent may know now (`uavbench.core.belief.KnowledgeView`, B = 1): the clock, the UAVs,
+        the sensors' generation times, the deployment map and the belief."""
+        return self._session.sim.knowledge()
 
 
 def episode_stats(sim: BatchedSim, b: int = 0) -> dict[str, float | int]:

@@ -9,12 +9,12 @@ import numpy as np
 from gymnasium import spaces
 
 from .config import resolve_scenario
-from .session import SimSession, check_action, hidden_sim
+from .session import SessionViews, SimSession, check_action
 
 __all__ = ["AoIEnv"]
 
 
-class AoIEnv(gym.Env):
+class AoIEnv(SessionViews, gym.Env):
     """One UAV collecting fresh data from a sensor network (the paper's setting).
 
     Same model, observation modes, reward and episode end as `uavbench.parallel_env` with
@@ -44,18 +44,6 @@ class AoIEnv(gym.Env):
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self.action_space = spaces.Discrete(4)
         self._action = np.zeros(1, dtype=np.int64)
-
-    @property
-    def sim(self):
-        """The underlying `BatchedSim` (B = 1); read it, never write it. Under the "discover" information
-        model it holds the true map, so it is not handed out: read `knowledge` instead."""
-        return hidden_sim(self._session.sim, self._session.scenario)
-
-    @property
-    def knowledge(self):
-        """What an agent may know now (`uavbench.core.belief.KnowledgeView`, B = 1): the clock, the UAVs,
-        the sensors' generation times, the deployment map and the belief."""
-        return self._session.sim.knowledge()
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
