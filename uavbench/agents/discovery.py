@@ -32,7 +32,7 @@ from .greedy import GreedyMaxAoIAgent
 from .tour import TourAgent, choose_entries, plan_cycle
 from .tsp import solve_tour
 
-__all__ = ["StaleTourAgent", "BeliefGreedyAgent", "ReplanTourAgent", "layout_of_cells"]
+__all__ = ["StaleTourAgent", "BeliefGreedyAgent", "ReplanTourAgent", "layout_of_cells", "merge_with_memory"]
 
 
 def layout_of_cells(sensor_cell: NDArray[np.int64], params: SystemParams) -> Layout:
@@ -43,6 +43,22 @@ def layout_of_cells(sensor_cell: NDArray[np.int64], params: SystemParams) -> Lay
     """
     located = sensor_cell[sensor_cell < params.n_cells]
     return compile_layout(cell_centres(params)[located], params)
+
+
+def merge_with_memory(cell: NDArray[np.int64], sensed: NDArray[np.bool_], mem_cell: NDArray[np.int64],
+                      mem_sensed: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """This episode's belief (cell per sensor, sensed cells) over a remembered one.
+
+    A sensor confirmed this episode (its believed cell is sensed) is where the episode says; else
+    where the memory confirmed it; else lost (J) if either knows its prior cell empty; else at its
+    prior cell.
+    """
+    j = sensed.size
+    confirmed = (cell < j) & sensed[np.minimum(cell, j - 1)]
+    remembered = (mem_cell < j) & mem_sensed[np.minimum(mem_cell, j - 1)]
+    lost = (cell == j) | (mem_cell == j)
+    merged = np.where(confirmed, cell, np.where(remembered, mem_cell, np.where(lost, j, cell)))
+    return merged, sensed | mem_sensed
 
 
 class StaleTourAgent(TourAgent):
@@ -132,22 +148,17 @@ class ReplanTourAgent(Agent):
         return np.ascontiguousarray(prior, dtype=np.float64).tobytes()
 
     def _known(self, know, b: int) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
-        """(believed cell of every sensor, sensed cells) of copy b: this episode's belief over the memory.
-
-        A sensor confirmed this episode (its believed cell is sensed) is where the episode says; else
-        where the memory confirmed it; else lost (J) if either knows its prior cell empty; else at its prior cell.
-        """
-        j = know.params.n_cells
-        cell = np.array(know.sensor_cell[b])
-        sensed = np.array(know.sensed[b])
+        """(believed cell of every sensor, sensed cells) of copy b: this episode's belief over the memory."""
         mem = self.memory.get(self._key(know.prior[b]))
+        cell, sensed = np.array(know.sensor_cell[b]), np.array(know.sensed[b])
         if mem is None:
             return cell, sensed
-        confirmed = (cell < j) & sensed[np.minimum(cell, j - 1)]
-        remembered = (mem.sensor_cell < j) & mem.sensed[np.minimum(mem.sensor_cell, j - 1)]
-        lost = (cell == j) | (mem.sensor_cell == j)
-        merged = np.where(confirmed, cell, np.where(remembered, mem.sensor_cell, np.where(lost, j, cell)))
-        return merged, sensed | mem.sensed
+        return merge_with_memory(cell, sensed, mem.sensor_cell, mem.sensed)
+
+    def remembered(self, prior: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.bool_]] | None:
+        """(believed cell of every sensor, sensed cells) remembered for the deployment map `prior`, or None."""
+        mem = self.memory.get(self._key(prior))
+        return None if mem is None else (mem.sensor_cell.copy(), mem.sensed.copy())
 
     def _targets(self, know, b: int, radius: int) -> tuple[NDArray[np.int64], bool]:
         """(cells to cover: believed-occupied and search cells, whether some sensor is lost)."""

@@ -34,7 +34,8 @@ from .channel import upload_time_s
 from .dynamics import BatchedSim
 from .grid import cell_centres
 
-__all__ = ["OBS_MODES", "GRID_CHANNELS", "paper_obs_size", "aoi_obs_high", "PaperObserver", "GridObserver", "make_observer"]
+__all__ = ["OBS_MODES", "GRID_CHANNELS", "paper_obs_size", "aoi_obs_high", "PaperObserver", "GridObserver", "make_observer",
+           "grid_obs_of_cells"]
 
 OBS_MODES: tuple[str, ...] = ("paper", "grid")
 GRID_CHANNELS: tuple[str, ...] = ("mean_aoi", "max_aoi", "sensor_count", "self", "others", "remaining_time")
@@ -204,6 +205,19 @@ def _write_grid_obs_belief(t, gen_time, belief_cell, uav_cell, horizon, out):
                 if age > top[j]:
                     top[j] = age
         _fill_copy(out, b, total, top, count, max(horizon - t[b], 0.0) * inv_t, uav_cell)
+
+
+def grid_obs_of_cells(t: NDArray[np.float64], gen_time: NDArray[np.float64], sensor_cell: NDArray[np.int64],
+                      uav_cell: NDArray[np.int64], params) -> NDArray[np.float32]:
+    """The (B, K, 6, C, C) grid observation with each sensor counted in `sensor_cell` (B, N; J: nowhere): what
+    an agent that remembers a map of its own sees, built as the env's own observation is."""
+    b, k = uav_cell.shape
+    c = params.cells_per_side
+    out = np.zeros((b, k, len(GRID_CHANNELS), c * c), dtype=np.float32)
+    _write_grid_obs_belief(np.ascontiguousarray(t, dtype=np.float64), np.ascontiguousarray(gen_time, dtype=np.float64),
+                           np.ascontiguousarray(sensor_cell, dtype=np.int64), np.ascontiguousarray(uav_cell),
+                           float(params.horizon_s), out)
+    return out.reshape(b, k, len(GRID_CHANNELS), c, c)
 
 
 def make_observer(sim: BatchedSim, mode: str) -> PaperObserver | GridObserver:

@@ -21,8 +21,11 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
+from ...core.grid import cell_centres
+from ...core.observe import grid_obs_of_cells
 from ...core.params import SystemParams
 from ..base import Agent, AgentContext
+from ..discovery import ReplanTourAgent, merge_with_memory
 from ..checkpoint import CheckpointError, library_versions, load_checkpoint_dir, save_checkpoint_dir
 from ..sampling import sample_from_logits
 from .config import NativeConfig
@@ -81,6 +84,8 @@ class NativeAgent(Agent):
         self._pretrainer: NativeTrainer | None = None
         self._controller: Any = None
         self._started = False
+        self._explorer: ReplanTourAgent | None = None
+        """What the agent found by exploring v1 tasks (their maps), None until it has."""
         self.n_uavs = 1
         """K of the tasks trained on (the fleet controller's; 1 for the others)."""
 
@@ -190,15 +195,42 @@ class NativeAgent(Agent):
 
         The first call on a task starts from the pre-trained policy; later calls on the same
         task continue (same optimiser state). Unused budget of a call is not carried over. Under
-        the "discover" information model (a v1 task) it does not adapt: its trainer steps a
-        simulator of its own, which it cannot build without the true map (docs/model.md).
+        the "discover" information model (a v1 task), whose map it is not given, it explores the
+        task first and fine-tunes on the map it found (`_adapt_discovering`, docs/native.md).
         """
         layout, params, n_uavs = layout_params_uavs(env)
         self._set_uavs({n_uavs})
-        if not self.config.adapt or budget_steps < params.max_decisions * n_uavs:
+        if not self.config.adapt:
             return []
-        if _hides_its_map(env):  # the native trainer rolls out a simulator of its own, which needs the true map
+        if _hides_its_map(env):
+            return self._adapt_discovering(env, layout, params, n_uavs, budget_steps)
+        if budget_steps < params.max_decisions * n_uavs:
             return []
+        return self._fine_tune(layout, params, n_uavs, budget_steps)
+
+    def _adapt_discovering(self, env: Any, prior: NDArray[np.float64], params: SystemParams, n_uavs: int,
+                           budget_steps: int) -> list[dict[str, Any]]:
+        """Under the "discover" model the map is unknown: first explore the task's env (the `tour-replan`
+        explorer's sweep of the cells not yet sensed) and remember the map found, then fine-tune on a
+        simulator of that map with what is left of the budget (both metered). `act` then reads its grid
+        observation with the remembered map in place of the belief."""
+        if self._explorer is None:
+            self._explorer = ReplanTourAgent()
+        explored = self._explorer.adapt(env, budget_steps)
+        logs: list[dict[str, Any]] = [{"phase": "explore", **explored}]
+        found = self._explorer.remembered(prior)
+        rest = budget_steps - int(explored["steps"])
+        if found is None or rest < params.max_decisions * n_uavs:
+            return logs
+        cells = found[0]
+        known = cell_centres(params)[cells[cells < params.n_cells]]
+        if known.shape[0] == 0:
+            return logs
+        return logs + self._fine_tune(known, params, n_uavs, rest)
+
+    def _fine_tune(self, layout: NDArray[np.float64], params: SystemParams, n_uavs: int,
+                   budget_steps: int) -> list[dict[str, Any]]:
+        """PPO on `layout` within `budget_steps` env steps, continuing the session of the same layout."""
         self._ensure_net(params, len(layout))
         key = layout.tobytes()
         if self._adapt_key != key or self._adapt_trainer is None:
@@ -227,7 +259,7 @@ class NativeAgent(Agent):
         """(B, 1, *obs) -> (B, 1) moves; new choices only for the copies whose previous one is done."""
         if self.net is None or self.params is None:
             raise RuntimeError(f"{self.name} has no policy yet: call pretrain, adapt or NativeAgent.load first")
-        x = np.asarray(obs, dtype=np.float32)
+        x = self._with_memory(np.asarray(obs, dtype=np.float32), context)
         if self.config.controller == "fleet":
             return self._act_fleet(x, context)
         if x.ndim < 3 or x.shape[1] != 1:
@@ -238,6 +270,26 @@ class NativeAgent(Agent):
         if rows.size:
             ctrl.apply(rows, self._choose(ctrl.inputs(x, rows), context))
         return ctrl.moves()[:, None]
+
+    def _with_memory(self, x: NDArray[np.float32], context: AgentContext) -> NDArray[np.float32]:
+        """The grid observation with the map found while adapting in place of the belief (channels 0-2), on
+        the copies whose deployment map it explored; `x` itself elsewhere (and under full information)."""
+        if self._explorer is None or self.obs_mode != "grid" or context.knowledge.information != "discover":
+            return x
+        know = context.knowledge
+        cells, any_found = [], False
+        for b in range(know.n_envs):
+            cell, sensed = np.array(know.sensor_cell[b]), np.array(know.sensed[b])
+            found = self._explorer.remembered(know.prior[b])
+            if found is not None:
+                cell, any_found = merge_with_memory(cell, sensed, *found)[0], True
+            cells.append(cell)
+        if not any_found:
+            return x
+        grid = grid_obs_of_cells(know.t, know.gen_time, np.stack(cells), know.uav_cell, know.params)
+        out = np.array(x, dtype=np.float32, copy=True)
+        out[:, :, :3] = grid[:, :, :3]
+        return out
 
     def _observed(self, x: NDArray[np.float32], context: AgentContext, stale: bool) -> Any:
         """The controller (a new one if `stale`), started on an episode's first observation, having read `x`."""
