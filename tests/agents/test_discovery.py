@@ -57,3 +57,25 @@ def test_bad_configuration_is_a_clear_error() -> None:
         make_agent("tour-replan", radius=-1)
     with pytest.raises(TypeError, match="adapts on a uavbench env"):
         make_agent("tour-replan").adapt(object(), 100)
+
+
+def test_cellpick_explores_a_v1_task_then_fine_tunes_on_the_map_it_found() -> None:
+    """Under discovery the native agent cannot build the task's simulator: it explores first (metered),
+    then fine-tunes on the map found, and acts on that map (its zero-shot belief is the stale one)."""
+    from uavbench.bench.protocol.budget import EnvFactory
+
+    task_id = "uavbench/disaster-severe-v1"
+    agent = make_agent("cellpick", tier="smoke")
+    train = [make_task(task_id, "train", i) for i in range(2)]
+    meter = StepMeter("pretrain", 3_000)
+    with metering(meter):
+        agent.pretrain(train, EnvFactory(meter, "grid"), 3_000)
+    zero_shot = evaluate(agent, task_id, index=0, episodes=1, bound=False).mean("J")
+    task = make_task(task_id, "test", 0)
+    meter = StepMeter("adapt", 3_000)
+    with metering(meter):
+        logs = agent.adapt(adaptation_env(task, meter, "grid"), 3_000)
+    assert logs[0]["phase"] == "explore" and logs[0]["cells_unsensed"] == 0
+    assert len(logs) > 1 and meter.used <= 3_000  # fine-tuning iterations after the sweep, within the budget
+    after = evaluate(agent, task_id, index=0, episodes=1, bound=False).mean("J")
+    assert after < 0.8 * zero_shot  # the map found, not the stale belief
