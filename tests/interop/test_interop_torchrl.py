@@ -62,3 +62,16 @@ def test_flat_info_cannot_be_turned_off():
 def test_a_missing_library_names_the_extra():
     with pytest.raises(MissingInteropDependency, match=r"uavbench\[interop\]"):
         require("no_such_marl_library", "this test")
+
+
+def test_torchrl_wraps_a_v1_discover_env():
+    """The v1 information model through TorchRL's own wrapper: the specs check and a rollout runs."""
+    from torchrl.envs import PettingZooWrapper
+    from torchrl.envs.utils import check_env_specs
+
+    import uavbench
+
+    env = PettingZooWrapper(uavbench.parallel_env(task="uavbench/fleet-k2-v1", flat_info=True, obs_mode="grid"),
+                            seed=0)
+    check_env_specs(env)
+    assert env.rollout(20)["uav", "observation"].shape == (20, 2, 6, 20, 20)
