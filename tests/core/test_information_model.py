@@ -146,7 +146,6 @@ def test_every_v1_variant_hides_the_post_disaster_map() -> None:
         assert np.array_equal(env.knowledge.sensor_cell[0], cell_of(task.before, task.params)), task_id
         with pytest.raises(HiddenMapError):
             env.sim  # noqa: B018
-        counts = env.unwrapped.observation_space("uav_0")  # noqa: F841 (the space exists)
 
 
 def _reachable(root: object, limit: int = 20_000) -> list[object]:

@@ -21,11 +21,10 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
-from ...core.grid import cell_centres
 from ...core.observe import grid_obs_of_cells
 from ...core.params import SystemParams
 from ..base import Agent, AgentContext
-from ..discovery import ReplanTourAgent, merge_with_memory
+from ..discovery import ReplanTourAgent, layout_of_cells, merge_with_memory
 from ..checkpoint import CheckpointError, library_versions, load_checkpoint_dir, save_checkpoint_dir
 from ..sampling import sample_from_logits
 from .config import NativeConfig
@@ -222,10 +221,9 @@ class NativeAgent(Agent):
         rest = budget_steps - int(explored["steps"])
         if found is None or rest < params.max_decisions * n_uavs:
             return logs
-        cells = found[0]
-        known = cell_centres(params)[cells[cells < params.n_cells]]
-        if known.shape[0] == 0:
+        if not (found[0] < params.n_cells).any():
             return logs
+        known = np.asarray(layout_of_cells(found[0], params).positions)
         return logs + self._fine_tune(known, params, n_uavs, rest)
 
     def _fine_tune(self, layout: NDArray[np.float64], params: SystemParams, n_uavs: int,
