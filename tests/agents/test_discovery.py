@@ -79,3 +79,25 @@ def test_cellpick_explores_a_v1_task_then_fine_tunes_on_the_map_it_found() -> No
     assert len(logs) > 1 and meter.used <= 3_000  # fine-tuning iterations after the sweep, within the budget
     after = evaluate(agent, task_id, index=0, episodes=1, bound=False).mean("J")
     assert after < 0.8 * zero_shot  # the map found, not the stale belief
+
+
+def test_mldrl_cell_explores_a_v1_task_then_runs_its_inner_rule_on_the_map_it_found() -> None:
+    """mldrl-cell adapts as cellpick does under discovery: the sweep first, then the inner update rule
+    (from the meta-parameters) on the map found; its act reads that map, not the stale belief."""
+    from uavbench.bench.protocol.budget import EnvFactory
+
+    task_id = "uavbench/disaster-severe-v1"
+    agent = make_agent("mldrl-cell", tier="smoke")
+    train = [make_task(task_id, "train", i) for i in range(2)]
+    meter = StepMeter("pretrain", 3_000)
+    with metering(meter):
+        agent.pretrain(train, EnvFactory(meter, "grid"), 3_000)
+    zero_shot = evaluate(agent, task_id, index=0, episodes=1, bound=False).mean("J")
+    task = make_task(task_id, "test", 0)
+    meter = StepMeter("adapt", 3_000)
+    with metering(meter):
+        logs = agent.adapt(adaptation_env(task, meter, "grid"), 3_000)
+    assert logs[0]["phase"] == "explore" and logs[0]["cells_unsensed"] == 0
+    assert len(logs) > 1 and meter.used <= 3_000  # inner-rule batches after the sweep, within the budget
+    after = evaluate(agent, task_id, index=0, episodes=1, bound=False).mean("J")
+    assert after < 0.95 * zero_shot  # smoke-tier meta-parameters: weaker than cellpick's, on the map found

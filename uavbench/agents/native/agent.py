@@ -33,7 +33,7 @@ from .fleet import FLEET_FEATURES, FleetCellController, FleetGreedyTeacher
 from .networks import CellScorer, MovePolicy
 from .ppo import NativeTrainer
 from . import IMITATION_NOTE
-from .targets import layout_params_uavs
+from .targets import hides_its_map, layout_params_uavs
 from .teachers import make_teacher
 
 __all__ = ["NativeAgent", "FORMAT", "FORMAT_VERSION", "META_FILE"]
@@ -201,7 +201,7 @@ class NativeAgent(Agent):
         self._set_uavs({n_uavs})
         if not self.config.adapt:
             return []
-        if _hides_its_map(env):
+        if hides_its_map(env):
             return self._adapt_discovering(env, layout, params, n_uavs, budget_steps)
         if budget_steps < params.max_decisions * n_uavs:
             return []
@@ -209,22 +209,27 @@ class NativeAgent(Agent):
 
     def _adapt_discovering(self, env: Any, prior: NDArray[np.float64], params: SystemParams, n_uavs: int,
                            budget_steps: int) -> list[dict[str, Any]]:
-        """Under the "discover" model the map is unknown: first explore the task's env (the `tour-replan`
-        explorer's sweep of the cells not yet sensed) and remember the map found, then fine-tune on a
-        simulator of that map with what is left of the budget (both metered). `act` then reads its grid
-        observation with the remembered map in place of the belief."""
+        """Under the "discover" model the map is unknown: explore (`_explore`), then fine-tune on a
+        simulator of the map found with what is left of the budget (both metered)."""
+        logs, known, rest = self._explore(env, prior, params, n_uavs, budget_steps)
+        if known is None:
+            return logs
+        return logs + self._fine_tune(known, params, n_uavs, rest)
+
+    def _explore(self, env: Any, prior: NDArray[np.float64], params: SystemParams, n_uavs: int,
+                 budget_steps: int) -> tuple[list[dict[str, Any]], NDArray[np.float64] | None, int]:
+        """Fly the task's env with the `tour-replan` explorer (its sweep of the cells not yet sensed) and
+        remember the map found: (logs, that map's layout or None when nothing is left to learn on, budget
+        left). `act` then reads its grid observation with the remembered map in place of the belief."""
         if self._explorer is None:
             self._explorer = ReplanTourAgent()
         explored = self._explorer.adapt(env, budget_steps)
         logs: list[dict[str, Any]] = [{"phase": "explore", **explored}]
         found = self._explorer.remembered(prior)
         rest = budget_steps - int(explored["steps"])
-        if found is None or rest < params.max_decisions * n_uavs:
-            return logs
-        if not (found[0] < params.n_cells).any():
-            return logs
-        known = np.asarray(layout_of_cells(found[0], params).positions)
-        return logs + self._fine_tune(known, params, n_uavs, rest)
+        if found is None or rest < params.max_decisions * n_uavs or not (found[0] < params.n_cells).any():
+            return logs, None, rest
+        return logs, np.asarray(layout_of_cells(found[0], params).positions), rest
 
     def _fine_tune(self, layout: NDArray[np.float64], params: SystemParams, n_uavs: int,
                    budget_steps: int) -> list[dict[str, Any]]:
@@ -425,10 +430,3 @@ _AGENT_CLASSES: dict[str, type[NativeAgent]] = {
     cls.name: cls for cls in (NativeAgent, CellPickRLAgent, NativePPOAgent, FleetCellPickAgent)
 }
 
-
-def _hides_its_map(target: Any) -> bool:
-    """Whether `target` is an env (or a Task) of the "discover" information model."""
-    if getattr(target, "information", "full") == "discover":  # a Task
-        return True
-    scenario = getattr(getattr(target, "unwrapped", target), "scenario", None)
-    return getattr(scenario, "information", "full") == "discover"

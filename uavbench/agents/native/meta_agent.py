@@ -23,7 +23,7 @@ from . import META_NOTE
 from .agent import FORMAT, FORMAT_VERSION, META_FILE, NativeAgent
 from .cell_meta import CellMetaConfig, CellMetaTrainer
 from .config import NativeConfig
-from .targets import layout_and_params
+from .targets import hides_its_map, layout_and_params
 
 __all__ = ["MLDRLCellAgent"]
 
@@ -104,23 +104,32 @@ class MLDRLCellAgent(NativeAgent):
 
     def adapt(self, env: Any, budget_steps: int) -> list[dict[str, Any]]:
         """The inner update rule on the new layout (batches of `adapt_batch` episodes); a new layout starts
-        again from the meta-parameters, the same one continues."""
+        again from the meta-parameters, the same one continues. Under the "discover" information model
+        (a v1 task) it explores first and runs the inner rule on the map it found (docs/native.md)."""
         layout, params = layout_and_params(env)
-        if not self.config.adapt or budget_steps < params.max_decisions:
+        if not self.config.adapt:
             return []
         if self.trainer is None:
             raise RuntimeError("mldrl-cell has no meta-parameters yet: call pretrain or load first")
         if self.trainer.params != params:
             raise ValueError("this agent was trained under other SystemParams: train one agent per task variant")
+        logs: list[dict[str, Any]] = []
+        if hides_its_map(env):
+            logs, known, budget_steps = self._explore(env, layout, params, 1, budget_steps)
+            if known is None:
+                return logs
+            layout = known
+        if budget_steps < params.max_decisions:
+            return logs
         key = layout.tobytes()
         if self._adapt_key != key or self._session is None:
             self._session, self._adapt_key = self.trainer.new_session(), key
         with self._threads():
-            logs = self.trainer.adapt(layout, int(budget_steps), self._session)
-        self.total_steps += sum(int(log["env_steps"]) for log in logs)
-        self.learning_curve.extend(logs)
+            inner = self.trainer.adapt(layout, int(budget_steps), self._session)
+        self.total_steps += sum(int(log["env_steps"]) for log in inner)
+        self.learning_curve.extend(inner)
         self._show(self._session["theta"])
-        return logs
+        return logs + inner
 
     # ------------------------------------------------------------------ checkpoints
     def save(self, path: str | os.PathLike) -> None:

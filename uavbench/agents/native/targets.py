@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 from ...core.params import SystemParams
 
-__all__ = ["layout_params_uavs", "layout_and_params"]
+__all__ = ["hides_its_map", "layout_params_uavs", "layout_and_params"]
 
 
 def layout_params_uavs(target: Any) -> tuple[NDArray[np.float64], SystemParams, int]:
@@ -33,3 +33,11 @@ def layout_and_params(target: Any) -> tuple[NDArray[np.float64], SystemParams]:
     if k != 1:
         raise ValueError(f"this native agent is single-UAV; the task has K = {k} UAVs (cellpick-fleet drives fleets)")
     return layout, params
+
+
+def hides_its_map(target: Any) -> bool:
+    """Whether `target` is an env (or a Task) of the "discover" information model."""
+    if getattr(target, "information", "full") == "discover":  # a Task
+        return True
+    scenario = getattr(getattr(target, "unwrapped", target), "scenario", None)
+    return getattr(scenario, "information", "full") == "discover"
