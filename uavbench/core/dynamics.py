@@ -132,6 +132,7 @@ class BatchedSim:
         self._uav_b = np.zeros((b, k, 3), dtype=bool)
         self.gen_time = np.zeros((b, n + 1))              # g_i; column N is the padding sensor
         self.gen_time[:, n] = np.inf
+        self._all_active = np.ones(b, dtype=bool)
         self._bind_views()
         p = self.params
         self._consts = np.array(
@@ -253,22 +254,26 @@ class BatchedSim:
             "call reset() first, and again after an episode has terminated"
         )
 
-    def step(self, actions: ArrayLike, *, validate: bool = True) -> StepResult:
-        """Apply the actions (B, K) of ready UAVs and advance every copy to its next epoch."""
+    def step(self, actions: ArrayLike, *, validate: bool = True, active: NDArray[np.bool_] | None = None) -> StepResult:
+        """Apply the actions (B, K) of ready UAVs and advance every copy to its next epoch.
+
+        `active` (B,) bool: step only these copies and leave the others exactly as they are (their
+        state and last results; a copy that needs a reset may be inactive). None: every copy.
+        """
+        act = self._all_active if active is None else np.asarray(active, dtype=bool)
         if _step_hook is not None:
-            _step_hook(int(np.count_nonzero(self.ready)))
+            _step_hook(int(np.count_nonzero(self.ready if active is None else self.ready & act[:, None])))
         if validate:
-            if self.needs_reset.any():
+            if (self.needs_reset & act).any():
                 self._refuse()
             a = self.validate_actions(actions)
         else:
             a = np.asarray(actions, dtype=np.int64)
         stepped = K.step_kernel(
-            a, self._neighbour, self._cell_sensors, self._cell_sched, self._cell_hover, self.gen_time,
+            a, act, self._neighbour, self._cell_sensors, self._cell_sched, self._cell_hover, self.gen_time,
             self._env_f, self._env_i, self._env_b, self._uav_f, self._uav_i, self._uav_b, self._consts,
         )
         if not stepped:
             self._refuse()
-        self.belief.sense(self.uav_cell, self.ready, self._oob_out)
+        self.belief.sense(self.uav_cell, self.ready if active is None else self.ready & act[:, None], self._oob_out)
         return self._result
-

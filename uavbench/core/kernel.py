@@ -29,6 +29,7 @@ N_SENSORS, N_CELLS, MOVE_TIME, HORIZON, W_AVG, W_MAX, PENALTY = range(7)
 @njit(cache=True, nogil=True)
 def step_kernel(
     actions,        # (B, K) int64, read for ready UAVs only
+    active,         # (B,) bool: the copies to step; the others are left exactly as they are
     neighbour,      # (J+1, 4) int64 cell reached by each action, J = off the grid
     cell_sensors,   # (B, J+1, cmax) int64 sensors of each cell in upload order, N = padding
     cell_sched,     # (B, J+1, cmax, 2) float64 sampling and reception offsets of each slot after arrival
@@ -42,10 +43,10 @@ def step_kernel(
     uav_b,          # (B, K, 3) bool per-UAV flags
     consts,         # (7,) float64 N, J, phi + l/v, T, eps1, eps2, e
 ):
-    """Advance every copy to its next decision epoch; False (and nothing done) if one needs a reset."""
+    """Advance every active copy to its next decision epoch; False (and nothing done) if one needs a reset."""
     n_envs, n_uavs = actions.shape
-    for b in range(n_envs):  # refuse to step at all while a copy needs a reset
-        if env_b[b, ENV_NEEDS_RESET]:
+    for b in range(n_envs):  # refuse to step at all while an active copy needs a reset
+        if active[b] and env_b[b, ENV_NEEDS_RESET]:
             return False
     cmax = cell_sensors.shape[2]
     n_sensors = int(consts[N_SENSORS])
@@ -59,6 +60,8 @@ def step_kernel(
     ev_gen = np.empty(n_uavs * cmax)
     ev_sensor = np.empty(n_uavs * cmax, dtype=np.int64)
     for b in range(n_envs):
+        if not active[b]:
+            continue
         t0 = env_f[b, ENV_T]
         # 1. The ready UAVs start their moves.
         for k in range(n_uavs):

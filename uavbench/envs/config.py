@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -11,6 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..core.belief import check_information
 from ..core.grid import validate_positions
 from ..core.layout import random_positions
+from ..core.macro import check_action_mode, check_cell_mask
 from ..core.observe import OBS_MODES
 from ..core.params import SystemParams
 
@@ -39,6 +40,10 @@ class Scenario:
     task_id: str | None = None
     prior: NDArray[np.float64] | None = None
     """The deployment map agents are given ("discover" model), None under full information."""
+    action_mode: str = "step"
+    """"step" (the paper's moves, Discrete(4)) or "cell" (fly to a cell, Discrete(C*C)); core/macro.py."""
+    cell_mask: str = "any"
+    """With cell actions, the cells a deciding UAV may pick: "any" (but its own) or "occupied" (believed)."""
 
     @property
     def information(self) -> str:
@@ -49,7 +54,7 @@ class Scenario:
         """What an agent may read: itself under full information, else the prior in place of the true map."""
         if self.prior is None:
             return self
-        return Scenario(self.prior, self.params, self.n_uavs, self.obs_mode, self.render_mode, self.task_id, self.prior)
+        return replace(self, positions=self.prior)
 
 
 def resolve_scenario(
@@ -67,6 +72,8 @@ def resolve_scenario(
     phase: str = "after",
     prior_positions: ArrayLike | None = None,
     information: str | None = None,
+    action_mode: str = "step",
+    cell_mask: str = "any",
     **param_overrides: Any,
 ) -> Scenario:
     """Build the scenario from either a registered task, explicit positions, or a seeded random map.
@@ -80,7 +87,14 @@ def resolve_scenario(
     ids: the prior is its pre-disaster layout); `information="full"` or `"discover"` overrides it
     (e.g. a v0 task flown under discovery). With a map of your own, `prior_positions` (N, 2) is
     the deployment map agents are given and switches on discovery.
+
+    `action_mode="cell"` gives every face "fly to cell" actions (`uavbench.core.macro`), with the
+    deciding UAVs' masks per `cell_mask`; the default `"step"` is the paper's per-move actions.
     """
+    check_action_mode(action_mode)
+    check_cell_mask(cell_mask)
+    if cell_mask != "any" and action_mode != "cell":
+        raise ValueError(f"cell_mask={cell_mask!r} goes with action_mode='cell' (got action_mode={action_mode!r})")
     if information is not None:
         check_information(information)
     if obs_mode not in OBS_MODES:
@@ -139,4 +153,5 @@ def resolve_scenario(
     n_uavs = 1 if n_uavs is None else n_uavs
     if isinstance(n_uavs, bool) or not isinstance(n_uavs, (int, np.integer)) or n_uavs < 1:
         raise ValueError(f"n_uavs must be an int >= 1, got {n_uavs!r}")
-    return Scenario(np.array(positions, dtype=np.float64), resolved, int(n_uavs), obs_mode, render_mode, task_id, prior)
+    return Scenario(np.array(positions, dtype=np.float64), resolved, int(n_uavs), obs_mode, render_mode, task_id, prior,
+                    action_mode, cell_mask)

@@ -27,6 +27,13 @@ class AoIParallelEnv(SessionViews, ParallelEnv):
     `Discrete(4)`: 0 = up (+y), 1 = down (-y), 2 = left (-x), 3 = right (+x), one cell per move.
     A move that would leave the area keeps the UAV in place, lasts phi + l/v, and is penalised.
 
+    With `action_mode="cell"`: `Discrete(C*C)`, a target cell (flat index `row * C + col`). A deciding
+    UAV flies there by the x-then-y shortest path, move by move exactly as per-step moves (collecting
+    every cell it enters), and decides again on arrival. Its `infos[agent]["action_mask"]` (int8,
+    length C*C) allows every cell but its own (`cell_mask="any"`, default) or only the cells believed
+    to hold a sensor (`cell_mask="occupied"`; under "discover" the belief, never the truth). A target
+    outside the mask is a ValueError naming the agent and the rule. See `uavbench.core.macro`.
+
     ## Observation space
     `obs_mode="paper"`: `Box` of length N + 2J + 1 (+ 2(K-1)): AoI / T of every sensor, the offset
     (divided by L) from the UAV to every cell centre, the remaining time / T, and with several
@@ -45,6 +52,9 @@ class AoIParallelEnv(SessionViews, ParallelEnv):
     ## Reward
     Each UAV is rewarded once per move, at the epoch its move ends: `-e` if it tried to leave the
     area, else `eps1 / (1 + avg AoI) + eps2 / (1 + max AoI)` read at that epoch (eq. 14); 0 while busy.
+    With cell actions: once per flight, at its arrival, the sum of its moves' eq. (14) rewards (at the
+    terminating step every UAV gets what its unfinished flight earned). A step of the env then lasts
+    until the first arrival of a UAV (or the end); the budget counts simulator moves, as per step.
 
     ## Episode end
     The step whose epoch reaches or passes T terminates the episode for every agent (a true
@@ -57,7 +67,8 @@ class AoIParallelEnv(SessionViews, ParallelEnv):
     ## Arguments
     `n_uavs=1`, `sensor_positions=None` ((N, 2) metres), `n_sensors=120` and `seed=0` for a
     uniform random map, `params=SystemParams()` or keyword overrides of its fields,
-    `obs_mode="paper"`, `render_mode=None`, `flat_info=False`, or `task=ID, split="test", index=0,
+    `obs_mode="paper"`, `render_mode=None`, `flat_info=False`, `action_mode="step"` (or `"cell"`),
+    `cell_mask="any"` (or `"occupied"`, cell actions only), or `task=ID, split="test", index=0,
     phase="after"` for a registered task.
 
     ## Information model
@@ -86,7 +97,7 @@ class AoIParallelEnv(SessionViews, ParallelEnv):
         self._index = {name: k for k, name in enumerate(self.possible_agents)}
         low, high = self._session.observer.low_high()
         self._observation_spaces = {a: spaces.Box(low, high, dtype=np.float32) for a in self.possible_agents}
-        self._action_spaces = {a: spaces.Discrete(4) for a in self.possible_agents}
+        self._action_spaces = {a: spaces.Discrete(self._session.n_actions) for a in self.possible_agents}
         self.agents: list[str] = []
         self._actions = np.zeros(scenario.n_uavs, dtype=np.int64)
 
@@ -122,15 +133,16 @@ class AoIParallelEnv(SessionViews, ParallelEnv):
             raise ValueError(f"unknown agent {unknown!r} in actions; agents are {self.possible_agents}")
         ready = session.ready
         chosen = self._actions
+        n = session.n_actions
         for k, agent in enumerate(self.possible_agents):
             if agent in actions:
-                value = check_action(actions[agent], agent)
+                value = check_action(actions[agent], agent, n)
                 chosen[k] = value if ready[k] else 0
             elif ready[k]:
                 raise ValueError(f"agent {agent!r} is ready to decide but has no action in actions")
             else:
                 chosen[k] = 0
-        obs = session.step(chosen)
+        obs = session.step(chosen, self.possible_agents)
         done = session.done
         agents = self.agents
         obs = obs.copy()  # one copy of the reused buffer; the agents' observations are views of it

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from ..core.belief import KnowledgeView
 from ..core.dynamics import BatchedSim
+from ..core.macro import MacroFlight
 from ..core.observe import make_observer
 from .config import Scenario
 from .render import FrameRenderer, save_trajectory_png
@@ -35,26 +36,30 @@ _BUSY_MASK = np.zeros(4, dtype=np.int8)
 _BUSY_MASK[PLACEHOLDER_ACTION] = 1
 
 
-def check_action(action: Any, who: str) -> int:
-    """Return `action` as an int in 0..3, or raise a TypeError/ValueError naming `who`."""
-    if type(action) is int and 0 <= action <= 3:  # the common case, first
+def check_action(action: Any, who: str, n: int = 4) -> int:
+    """Return `action` as an int in 0..n-1, or raise a TypeError/ValueError naming `who`.
+
+    `n` is the number of actions: 4 moves (step mode) or the C*C cells (cell mode)."""
+    if type(action) is int and 0 <= action < n:  # the common case, first
         return action
+    top = f"0..{n - 1}"
     if isinstance(action, np.ndarray):
         if action.shape not in ((), (1,)):
-            raise ValueError(f"action of {who} must be a single integer in 0..3, got an array of shape {action.shape}")
+            raise ValueError(f"action of {who} must be a single integer in {top}, got an array of shape {action.shape}")
         action = action.reshape(()).item()
     if isinstance(action, (bool, np.bool_)):
-        raise TypeError(f"action of {who} must be an integer in 0..3, got bool {action!r}")
+        raise TypeError(f"action of {who} must be an integer in {top}, got bool {action!r}")
     if isinstance(action, (float, np.floating)):
         if math.isnan(action):
-            raise ValueError(f"action of {who} is NaN; expected an integer in 0..3")
+            raise ValueError(f"action of {who} is NaN; expected an integer in {top}")
         if not float(action).is_integer():
-            raise TypeError(f"action of {who} must be an integer in 0..3, got {action!r}")
+            raise TypeError(f"action of {who} must be an integer in {top}, got {action!r}")
         action = int(action)
     if not isinstance(action, (int, np.integer)):
-        raise TypeError(f"action of {who} must be an integer in 0..3, got {type(action).__name__} {action!r}")
-    if not 0 <= int(action) <= 3:
-        raise ValueError(f"action of {who} must be in 0..3 (up, down, left, right), got {int(action)}")
+        raise TypeError(f"action of {who} must be an integer in {top}, got {type(action).__name__} {action!r}")
+    if not 0 <= int(action) < n:
+        what = "(up, down, left, right)" if n == 4 else "(a target cell, row * C + col; action_mode='cell')"
+        raise ValueError(f"action of {who} must be in {top} {what}, got {int(action)}")
     return int(action)
 
 
@@ -105,12 +110,18 @@ def episode_stats(sim: BatchedSim, b: int = 0) -> dict[str, float | int]:
 
 
 class SimSession:
-    """A single-copy simulator with its observer, trail recorder and renderer."""
+    """A single-copy simulator with its observer, trail recorder and renderer.
+
+    With `scenario.action_mode == "cell"` its actions are target cells, flown by a `MacroFlight`
+    over the same simulator; `ready` then means "deciding" (the UAV's flight has ended)."""
 
     def __init__(self, scenario: Scenario, *, trail_length: int | None = 60) -> None:
         self.scenario = scenario
         priors = None if scenario.prior is None else [scenario.prior]
         self.sim = BatchedSim([scenario.positions], scenario.params, n_uavs=scenario.n_uavs, priors=priors)
+        self.macro = MacroFlight(self.sim, scenario.cell_mask) if scenario.action_mode == "cell" else None
+        self.n_actions = 4 if self.macro is None else self.macro.n_actions
+        self._masks: NDArray[np.int8] | None = None
         self.observer = make_observer(self.sim, scenario.obs_mode)
         self.trail_length = trail_length
         self.full_path: list[list[int]] = [[] for _ in range(scenario.n_uavs)]
@@ -131,6 +142,9 @@ class SimSession:
 
     def reset(self) -> NDArray[np.float32]:
         self.sim.reset()
+        if self.macro is not None:
+            self.macro.reset()
+            self._masks = self.macro.action_masks()[0].astype(np.int8)
         self.started = True
         self._done = False
         k = self.scenario.n_uavs
@@ -153,37 +167,54 @@ class SimSession:
         n = self.trail_length
         return [path if n is None else path[-n:] for path in self.full_path]
 
-    def step(self, actions: NDArray[np.int64]) -> NDArray[np.float32]:
-        """Advance by one decision epoch with already checked actions (K,)."""
+    def step(self, actions: NDArray[np.int64], names: list[str] | None = None) -> NDArray[np.float32]:
+        """Advance by one decision epoch with actions (K,) checked for range; cell actions are checked
+        against the deciding UAVs' masks here (errors name `names[k]`)."""
         if self._done:
             raise RuntimeError("step() called after the episode terminated (t >= T): call reset()")
         if not self.started:
             raise RuntimeError("step() called before reset(): call reset() first")
         self._actions[0] = actions
         sim = self.sim
-        result = sim.step(self._actions, validate=False)
+        if self.macro is None:
+            result = sim.step(self._actions, validate=False)
+            reward, oob, ready = result.reward, result.out_of_bounds, sim.ready
+            t0 = None
+        else:
+            t0 = sim.t.item(0)
+            macro = self.macro.step(self._actions, names=names, after_move=self._record_path)
+            reward, oob, ready = macro.reward, np.zeros_like(sim.ready), self.macro.deciding
         # Python scalars and lists read once per step (B = 1: `tolist()[0]` is one call, not a view and a call);
         # the snapshot is shared by every agent's info.
         t = sim.t.item(0)
-        dt = sim.dt.item(0)
+        dt = sim.dt.item(0) if t0 is None else t - t0
         self._shared = {"t": t, "dt": dt, "avg_aoi": t - sim.sum_gen_time.item(0) / sim.n_sensors,
                         "max_aoi": t - sim.min_gen_time.item(0)}
         self._done = sim.terminated.item(0)
         self.last_dt = dt
-        self.last_reward = result.reward.tolist()[0]
-        self.last_oob = result.out_of_bounds.tolist()[0]
-        self._ready = sim.ready.tolist()[0]
-        for path, cell in zip(self.full_path, sim.uav_cell.tolist()[0]):
+        self.last_reward = reward.tolist()[0]
+        self.last_oob = oob.tolist()[0]
+        self._ready = ready.tolist()[0]
+        if self.macro is None:
+            self._record_path()
+        else:
+            self._masks = self.macro.action_masks()[0].astype(np.int8)
+        return self.observer()[0]
+
+    def _record_path(self) -> None:
+        for path, cell in zip(self.full_path, self.sim.uav_cell.tolist()[0]):
             if path[-1] != cell:
                 path.append(cell)
-        return self.observer()[0]
 
     def info(self, k: int, flat: bool = False) -> dict[str, Any]:
         """UAV `k`'s info. `flat`: the same scalar keys at every step, the episode statistics so far
         as `episode_<name>` (what tensor-based libraries need), instead of `"episode"` at the end."""
         ready = self._ready[k]
-        info: dict[str, Any] = {**self._shared, "out_of_bounds": self.last_oob[k], "ready": ready,
-                                "action_mask": _READY_MASK.copy() if ready else _BUSY_MASK.copy()}
+        if self._masks is not None:
+            mask = self._masks[k].copy()
+        else:
+            mask = _READY_MASK.copy() if ready else _BUSY_MASK.copy()
+        info: dict[str, Any] = {**self._shared, "out_of_bounds": self.last_oob[k], "ready": ready, "action_mask": mask}
         if flat:
             for name, value in episode_stats(self.sim).items():
                 info[EPISODE_PREFIX + name] = value

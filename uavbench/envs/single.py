@@ -23,6 +23,10 @@ class AoIEnv(SessionViews, gym.Env):
     never truncated. `info` carries t, dt, avg_aoi, max_aoi, out_of_bounds and, at the end,
     `"episode"` with J and the time-averaged AoI.
 
+    `action_mode="cell"`: `Discrete(C*C)` target cells flown move by move (see `AoIParallelEnv`);
+    each step is one flight, its reward the sum of its moves' rewards; the mask is
+    `info["action_mask"]` and `action_masks()`.
+
     Arguments: those of `uavbench.parallel_env` except `n_uavs`.
     Version history: v0: initial release.
     """
@@ -42,7 +46,7 @@ class AoIEnv(SessionViews, gym.Env):
         self._session = SimSession(scenario, trail_length=trail_length)
         low, high = self._session.observer.low_high()
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
-        self.action_space = spaces.Discrete(4)
+        self.action_space = spaces.Discrete(self._session.n_actions)
         self._action = np.zeros(1, dtype=np.int64)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -53,10 +57,14 @@ class AoIEnv(SessionViews, gym.Env):
         return obs[0].copy(), self._session.info(0)
 
     def step(self, action: Any):
-        self._action[0] = check_action(action, "the UAV")
-        obs = self._session.step(self._action)
+        self._action[0] = check_action(action, "the UAV", self._session.n_actions)
+        obs = self._session.step(self._action, ["the UAV"])
         reward = float(self._session.last_reward[0])
         return obs[0].copy(), reward, self._session.done, False, self._session.info(0)
+
+    def action_masks(self) -> np.ndarray:
+        """The allowed actions now (bool; sb3-contrib's `MaskablePPO` reads this method), as `info["action_mask"]`."""
+        return self._session.info(0)["action_mask"].astype(bool)
 
     def render(self):
         return self._session.render(self.render_mode)

@@ -13,6 +13,7 @@ from numpy.typing import ArrayLike
 
 from ..core.dynamics import BatchedSim
 from ..core.grid import validate_positions
+from ..core.macro import MacroFlight
 from ..core.observe import make_observer
 from .config import resolve_scenario
 from .session import hidden_sim
@@ -89,9 +90,11 @@ class AoIVectorEnv(VectorEnv):
         self.num_envs = int(num_envs)
         self._sim = BatchedSim(maps, scenario.params, n_uavs=1, priors=prior_maps)
         self._observer = make_observer(self._sim, scenario.obs_mode)
+        self._macro = MacroFlight(self._sim, scenario.cell_mask) if scenario.action_mode == "cell" else None
+        self._n_actions = 4 if self._macro is None else self._macro.n_actions
         low, high = self._observer.low_high()
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
-        self.single_action_space = spaces.Discrete(4)
+        self.single_action_space = spaces.Discrete(self._n_actions)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.render_mode = None
@@ -122,9 +125,18 @@ class AoIVectorEnv(VectorEnv):
             if not self._started and not mask.all():
                 raise ValueError("the first reset must reset every copy")
         self._sim.reset(mask)
+        if self._macro is not None:
+            self._macro.reset(mask)
         self._pending_reset[:] = False if mask is None else self._pending_reset & ~mask
         self._started = True
-        return self._observer()[:, 0].copy(), {}
+        return self._observer()[:, 0].copy(), self._mask_infos()
+
+    def _mask_infos(self) -> dict[str, Any]:
+        """`{"action_mask": (B, C*C) int8, "_action_mask": all True}` with cell actions, else `{}`."""
+        if self._macro is None:
+            return {}
+        return {"action_mask": self._macro.action_masks()[:, 0].astype(np.int8),
+                "_action_mask": np.ones(self.num_envs, dtype=bool)}
 
     def step(self, actions: ArrayLike):
         if not self._started:
@@ -132,14 +144,17 @@ class AoIVectorEnv(VectorEnv):
         a = np.asarray(actions)
         if a.shape != (self.num_envs,):
             raise ValueError(f"actions must have shape ({self.num_envs},), got {a.shape}")
+        top = self._n_actions - 1
         if a.dtype.kind not in "iu":
-            raise TypeError(f"actions must be integers in 0..3, got dtype {a.dtype}")
-        if ((a < 0) | (a > 3)).any():
-            i = int(np.flatnonzero((a < 0) | (a > 3))[0])
-            raise ValueError(f"actions[{i}] must be in 0..3, got {a[i]}")
+            raise TypeError(f"actions must be integers in 0..{top}, got dtype {a.dtype}")
+        if ((a < 0) | (a > top)).any():
+            i = int(np.flatnonzero((a < 0) | (a > top))[0])
+            raise ValueError(f"actions[{i}] must be in 0..{top}, got {a[i]}")
         sim = self._sim
         next_step = self.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
         resetting = self._pending_reset.copy() if next_step else None
+        if self._macro is not None:
+            return self._step_cells(a, resetting)
         if next_step and resetting.any():
             sim.reset(resetting)
         self._actions[:, 0] = a
@@ -152,7 +167,26 @@ class AoIVectorEnv(VectorEnv):
             sim.reset(resetting)
             rewards[resetting] = 0.0
             terminated[resetting] = False
-        infos = self._infos(result.out_of_bounds[:, 0])
+        return self._finish(rewards, terminated, result.out_of_bounds[:, 0])
+
+    def _step_cells(self, a: np.ndarray, resetting: np.ndarray | None):
+        """One flight of every copy (cell actions); copies to reset (next-step mode) only reset."""
+        sim, macro = self._sim, self._macro
+        active = np.ones(self.num_envs, dtype=bool) if resetting is None else ~resetting
+        if resetting is not None and resetting.any():
+            sim.reset(resetting)
+            macro.reset(resetting)
+        self._actions[:, 0] = a
+        result = macro.step(self._actions, active=active)
+        rewards = np.where(active, result.reward[:, 0], 0.0)
+        terminated = result.terminated & active
+        return self._finish(rewards, terminated, np.zeros(self.num_envs, dtype=bool))
+
+    def _finish(self, rewards: np.ndarray, terminated: np.ndarray, out_of_bounds: np.ndarray):
+        """Infos, episode statistics and the autoreset of the step's terminated copies."""
+        sim = self._sim
+        next_step = self.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+        infos = self._infos(out_of_bounds)
         if terminated.any():
             infos["episode"] = self._episode_stats()
             infos["_episode"] = terminated.copy()
@@ -162,11 +196,14 @@ class AoIVectorEnv(VectorEnv):
         elif terminated.any():
             infos["final_obs"] = obs
             infos["_final_obs"] = terminated.copy()
-            infos["final_info"] = {**self._infos(result.out_of_bounds[:, 0]), "episode": infos["episode"],
+            infos["final_info"] = {**self._infos(out_of_bounds), "episode": infos["episode"],
                                    "_episode": terminated.copy()}
             infos["_final_info"] = terminated.copy()
             sim.reset(terminated)
+            if self._macro is not None:
+                self._macro.reset(terminated)
             obs = self._observer()[:, 0].copy()
+        infos.update(self._mask_infos())
         truncated = np.zeros(self.num_envs, dtype=bool)
         return obs, rewards, terminated, truncated, infos
 
