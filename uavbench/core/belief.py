@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from .grid import cell_of
 from .params import SystemParams
 
-__all__ = ["SensorBelief", "KnowledgeView", "INFORMATION_MODELS", "check_information"]
+__all__ = ["SensorBelief", "KnowledgeView", "INFORMATION_MODELS", "check_information", "sense_kernel"]
 
 #: "full": the agent's map is the true map (v0). "discover": the deployment prior, corrected by sensing (v1).
 INFORMATION_MODELS: tuple[str, ...] = ("full", "discover")
@@ -39,7 +39,7 @@ def check_information(information: str) -> str:
 
 
 @njit(cache=True, nogil=True)
-def _sense(uav_cell, ready, oob, true_cell, belief_cell, sensed, n_cells):
+def sense_kernel(uav_cell, ready, oob, true_cell, belief_cell, sensed, n_cells):
     """Mark the cells the ready (just arrived, in-area) UAVs hover over as sensed; correct the belief there."""
     n_envs, n_uavs = uav_cell.shape
     n_sensors = true_cell.shape[1]
@@ -110,7 +110,11 @@ class SensorBelief:
         """Apply what the UAVs that just arrived sensed; True when a cell was sensed for the first time."""
         if self.full:
             return False
-        return bool(_sense(uav_cell, ready, oob, self._truth_cell, self.cell, self.sensed, self.n_cells))
+        return bool(sense_kernel(uav_cell, ready, oob, self._truth_cell, self.cell, self.sensed, self.n_cells))
+
+    def kernel_arrays(self) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
+        """(truth cell, belief cell, sensed): the arrays `sense_kernel` updates, for compiled callers in the core."""
+        return self._truth_cell, self.cell, self.sensed
 
 
 

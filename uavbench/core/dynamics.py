@@ -20,12 +20,17 @@ from . import kernel as K
 from .layout import Layout, compile_layout
 from .params import SystemParams
 
-__all__ = ["BatchedSim", "StepResult", "StepHook", "set_step_hook"]
+__all__ = ["BatchedSim", "StepResult", "StepHook", "set_step_hook", "current_step_hook"]
 
 #: Called before every `BatchedSim.step` of the process with the decisions it takes (the ready UAVs over
 #: all copies); may raise to refuse the step. The harness's step meter is one (bench/protocol/budget.py).
 StepHook = Callable[[int], None]
 _step_hook: StepHook | None = None
+
+
+def current_step_hook() -> StepHook | None:
+    """The step hook installed now (None: none); callers that step the kernel themselves call it first."""
+    return _step_hook
 
 
 def set_step_hook(hook: StepHook | None) -> StepHook | None:
@@ -231,6 +236,12 @@ class BatchedSim:
         return self.max_aoi_integral / self.params.horizon_s
 
     # ------------------------------------------------------------------ step
+    def kernel_args(self) -> tuple:
+        """The arrays `kernel.step_kernel` takes after `actions, active` (the state, updated in place), for
+        compiled drivers in the core (`macro_kernel.fly_kernel`); nothing else should write them."""
+        return (self._neighbour, self._cell_sensors, self._cell_sched, self._cell_hover, self.gen_time, self._env_f,
+                self._env_i, self._env_b, self._uav_f, self._uav_i, self._uav_b, self._consts)
+
     def validate_actions(self, actions: ArrayLike) -> NDArray[np.int64]:
         """Check an action array of shape (B, K) for the ready UAVs; entries of busy UAVs are ignored."""
         a = np.asarray(actions)

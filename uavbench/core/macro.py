@@ -20,7 +20,8 @@ from typing import Callable, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .dynamics import BatchedSim
+from .dynamics import BatchedSim, current_step_hook
+from .macro_kernel import fly_kernel
 
 __all__ = ["ACTION_MODES", "CELL_MASKS", "MacroFlight", "MacroResult", "check_action_mode", "check_cell_mask",
            "path_move", "PLACEHOLDER_CELL"]
@@ -132,10 +133,10 @@ class MacroFlight:
         return masks
 
     def check(self, targets: ArrayLike, names: Sequence[str] | None = None,
-              active: NDArray[np.bool_] | None = None) -> NDArray[np.int64]:
+              active: NDArray[np.bool_] | None = None, masks: NDArray[np.bool_] | None = None) -> NDArray[np.int64]:
         """`targets` (B, K) as int64, or a ValueError/TypeError naming the UAV, the cell and the rule
         it breaks (out of range, its own cell, not believed occupied). Flying UAVs' entries only need
-        to lie in range."""
+        to lie in range. `masks`: `action_masks()` of the current state, when the caller has them."""
         sim = self.sim
         a = np.asarray(targets)
         if a.shape != (sim.n_envs, sim.n_uavs):
@@ -153,7 +154,7 @@ class MacroFlight:
             b, k = np.argwhere(bad)[0]
             raise ValueError(f"cell action of {who(b, k)} must be a cell in 0..{self.n_actions - 1} "
                              f"(row * C + col), got {a[b, k]}")
-        masks = self.action_masks()
+        masks = self.action_masks() if masks is None else masks
         idx = np.clip(a, 0, self.n_actions - 1)
         forbidden = ~np.take_along_axis(masks, idx[:, :, None], axis=2)[:, :, 0] & self.deciding & selected[:, None]
         if forbidden.any():
@@ -167,17 +168,18 @@ class MacroFlight:
 
     # ------------------------------------------------------------------ step
     def step(self, targets: ArrayLike, *, active: NDArray[np.bool_] | None = None, validate: bool = True,
-             names: Sequence[str] | None = None, after_move: Callable[[], None] | None = None) -> MacroResult:
+             names: Sequence[str] | None = None, after_move: Callable[[], None] | None = None,
+             masks: NDArray[np.bool_] | None = None) -> MacroResult:
         """Deciding UAVs of the active copies (all by default) take their `targets` (B, K); every active
         copy then flies until one of its UAVs arrives or its episode ends. `after_move` is called after
-        every simulator step (e.g. to record trails)."""
+        every simulator step (e.g. to record trails); `masks` as for `check`."""
         sim = self.sim
         act = np.ones(sim.n_envs, dtype=bool) if active is None else np.array(active, dtype=bool)
         if validate:
             if (act & sim.needs_reset).any():
                 raise RuntimeError(f"step() called on copies {np.flatnonzero(act & sim.needs_reset).tolist()[:8]} "
                                    "whose episode has ended: reset them first")
-            a = self.check(targets, names, act)
+            a = self.check(targets, names, act, masks)
         else:
             a = np.asarray(targets, dtype=np.int64)
         new = self.deciding & act[:, None]
@@ -188,20 +190,18 @@ class MacroFlight:
         self._terminated[act] = False
         t0 = sim.t.copy()
         running = act & ~sim.needs_reset
-        c = sim.cells_per_side
-        while running.any():
-            self._moves += np.count_nonzero(sim.ready, axis=1) * running
-            res = sim.step(path_move(sim.uav_cell, self.target, c), validate=False, active=running)
-            if after_move is not None:
-                after_move()
-            self._pending[running] += res.reward[running]
-            arrived = sim.ready & (sim.uav_cell == self.target) & running[:, None]
-            ended = running & sim.terminated
-            paid = arrived | ended[:, None]
-            self._reward[paid] = self._pending[paid]
-            self._pending[paid] = 0.0
-            self.deciding |= arrived
-            self._terminated |= ended
-            running &= ~(arrived.any(axis=1) | ended)
+        hook = current_step_hook()
+        truth, cell, sensed = sim.belief.kernel_arrays()
+        args = (self.target, self.deciding, self._pending, self._reward, self._terminated, self._moves)
+        tail = (not sim.belief.full, truth, cell, sensed, sim.cells_per_side, *sim.kernel_args())
+        if hook is None and after_move is None:
+            fly_kernel(running, *args, False, *tail)          # whole flights, one compiled call
+        else:
+            while running.any():                              # one metered simulator step at a time
+                if hook is not None:
+                    hook(int(np.count_nonzero(sim.ready & running[:, None])))
+                fly_kernel(running, *args, True, *tail)
+                if after_move is not None:
+                    after_move()
         self._dt[act] = sim.t[act] - t0[act]
         return self._result
