@@ -90,6 +90,32 @@ def test_ppo_with_a_policy_per_uav_and_action_masks(ray_local):
         algo.stop()
 
 
+def test_ppo_on_cell_actions_learns_within_the_masks(ray_local):
+    """PPO on "fly to cell" actions (Discrete(400)), a shared policy: it trains and obeys the cell mask."""
+    algo = ppo_config(shared=True, hidden=(32,), train_batch_size=200, minibatch_size=100, num_epochs=1,
+                      action_mode="cell", cell_mask="occupied", **SHORT).build_algo()
+    try:
+        result = algo.train()
+        assert result["env_runners"]["num_env_steps_sampled_lifetime"] >= 200
+        assert "uav" in result["learners"]
+        env = make_rllib_env({**SHORT, "action_mode": "cell", "cell_mask": "occupied", "action_mask_in_obs": True})
+        obs, _ = env.reset()
+        assert env.action_space["uav_0"].n == 400
+        module = algo.get_module("uav")
+        batch = {key: torch.as_tensor(np.stack([obs[a][key] for a in ("uav_0", "uav_1")]))
+                 for key in ("observations", "action_mask")}
+        forbidden = batch["action_mask"] == 0
+        assert forbidden.any() and (~forbidden).any()
+        with torch.no_grad():
+            out = module.forward_inference({"obs": batch})   # (RLlib's module pops the mask from the batch)
+        probs = torch.softmax(out["action_dist_inputs"], dim=-1)
+        assert torch.all(probs[forbidden] < 1e-6)            # nothing on a forbidden cell
+    finally:
+        algo.stop()
+    with pytest.raises(ValueError, match="action_mode='cell' needs masked=True"):
+        ppo_config(masked=False, action_mode="cell", **SHORT)
+
+
 def test_a_shared_policy_config_maps_every_uav_to_it():
     config = ppo_config(shared=True, masked=False, task="uavbench/fleet-k4-v0")
     assert set(config.policies) == {"uav"}

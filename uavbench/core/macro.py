@@ -24,7 +24,7 @@ from .dynamics import BatchedSim, current_step_hook
 from .macro_kernel import fly_kernel
 
 __all__ = ["ACTION_MODES", "CELL_MASKS", "MacroFlight", "MacroResult", "check_action_mode", "check_cell_mask",
-           "path_move", "PLACEHOLDER_CELL"]
+           "path_move", "cell_masks", "allowed_cells", "PLACEHOLDER_CELL"]
 
 #: "step": the paper's per-move actions (Discrete(4), the default); "cell": a target cell, Discrete(C*C).
 ACTION_MODES: tuple[str, ...] = ("step", "cell")
@@ -57,6 +57,38 @@ def path_move(cell: NDArray[np.int64], target: NDArray[np.int64], cells_per_side
     dcol = target % c - cell % c
     drow = target // c - cell // c
     return np.where(dcol > 0, _RIGHT, np.where(dcol < 0, _LEFT, np.where(drow < 0, _DOWN, _UP))).astype(np.int64)
+
+
+def allowed_cells(cell_mask: str, believed_cell: NDArray[np.int64], n_cells: int) -> NDArray[np.bool_]:
+    """(B, J) the cells `cell_mask` allows: all ("any") or those holding a sensor by the (B, N) believed
+    cells ("occupied"; J = a sensor whose cell is unknown)."""
+    b = believed_cell.shape[0]
+    if check_cell_mask(cell_mask) == "any":
+        return np.ones((b, n_cells), dtype=bool)
+    flat = (believed_cell + (n_cells + 1) * np.arange(b)[:, None]).ravel()
+    counts = np.bincount(flat, minlength=b * (n_cells + 1)).reshape(b, n_cells + 1)
+    return counts[:, :n_cells] > 0
+
+
+def cell_masks(allowed: NDArray[np.bool_], uav_cell: NDArray[np.int64], deciding: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """(B, K, J) action masks from the (B, J) allowed cells, the UAVs' cells and who decides (B, K):
+    a deciding UAV may pick an allowed cell but its own (every cell but its own if none is left);
+    a flying UAV only `PLACEHOLDER_CELL`. The one rule of every face and of `TorchRLPolicyAgent`."""
+    b, k = uav_cell.shape
+    masks = np.repeat(np.asarray(allowed, dtype=bool)[:, None, :], k, axis=1)
+    rows = np.repeat(np.arange(b), k)
+    uavs = np.tile(np.arange(k), b)
+    own = uav_cell.reshape(-1)
+    masks[rows, uavs, own] = False
+    empty = ~masks.any(axis=2)
+    if empty.any():
+        masks[empty] = True
+        eb, ek = np.nonzero(empty)
+        masks[eb, ek, uav_cell[eb, ek]] = False
+    flying = ~np.asarray(deciding, dtype=bool)
+    masks[flying] = False
+    masks[flying, PLACEHOLDER_CELL] = True
+    return masks
 
 
 @dataclass
@@ -105,32 +137,12 @@ class MacroFlight:
     # ------------------------------------------------------------------ masks
     def allowed_cells(self) -> NDArray[np.bool_]:
         """(B, J) the cells `cell_mask` allows before the own-cell rule (all, or believed occupied)."""
-        sim = self.sim
-        j = self.n_actions
-        if self.cell_mask == "any":
-            return np.ones((sim.n_envs, j), dtype=bool)
-        cell = sim.belief.cell                                  # (B, N) believed cell, J = unknown
-        flat = (cell + (j + 1) * np.arange(sim.n_envs)[:, None]).ravel()
-        counts = np.bincount(flat, minlength=sim.n_envs * (j + 1)).reshape(sim.n_envs, j + 1)
-        return counts[:, :j] > 0
+        return allowed_cells(self.cell_mask, self.sim.belief.cell, self.n_actions)
 
     def action_masks(self) -> NDArray[np.bool_]:
         """(B, K, J) bool: a deciding UAV's allowed targets (never its own cell; "occupied" falls back
         to "any" when no other cell is believed occupied), a flying UAV's placeholder only."""
-        sim = self.sim
-        b, k, j = sim.n_envs, sim.n_uavs, self.n_actions
-        masks = np.repeat(self.allowed_cells()[:, None, :], k, axis=1)
-        rows, uavs = np.nonzero(np.ones((b, k), dtype=bool))
-        masks[rows, uavs, sim.uav_cell[rows, uavs]] = False
-        empty = ~masks.any(axis=2)
-        if empty.any():
-            masks[empty] = True
-            eb, ek = np.nonzero(empty)
-            masks[eb, ek, sim.uav_cell[eb, ek]] = False
-        flying = ~self.deciding
-        masks[flying] = False
-        masks[flying, PLACEHOLDER_CELL] = True
-        return masks
+        return cell_masks(self.allowed_cells(), self.sim.uav_cell, self.deciding)
 
     def check(self, targets: ArrayLike, names: Sequence[str] | None = None,
               active: NDArray[np.bool_] | None = None, masks: NDArray[np.bool_] | None = None) -> NDArray[np.int64]:

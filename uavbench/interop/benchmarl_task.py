@@ -7,9 +7,11 @@
     >>> agent = load_policy("runs/benchmarl/mappo")              # a uavbench Agent
     >>> uavbench.agents.evaluate(agent, "uavbench/fleet-k2-v0", index=0, episodes=4).mean("J")
 
-The env is `make_torchrl_env` (TorchRL's own `PettingZooWrapper`): one group `"uav"` of K agents,
-the action mask at `("uav", "action_mask")`, which BenchMARL's discrete policies apply (a busy UAV
-draws the placeholder action with probability 1, so a busy step has no policy gradient).
+The env is `make_torchrl_env(..., num_envs=n)`, the batched TorchRL env over the compiled core
+(`torchrl_batched.py`), built with BenchMARL's `n_envs_per_worker` copies as VMAS tasks are: one
+group `"uav"` of K agents, the action mask at `("uav", "action_mask")`, which BenchMARL's discrete
+policies apply (a busy UAV draws the placeholder action with probability 1, so a busy step has no
+policy gradient). Task config `action_mode="cell"` trains on "fly to cell" actions.
 A saved policy is JSON (the BenchMARL configs, classes by name) and a `weights.pt` state dict
 loaded with `weights_only=True`: never a pickle. Loading rebuilds the network through BenchMARL.
 """
@@ -51,12 +53,13 @@ _TASK_IDS = {"FLEET_K2": "uavbench/fleet-k2-v0", "FLEET_K4": "uavbench/fleet-k4-
 def default_task_config(name: str) -> dict[str, Any]:
     """The default config of a member: train task 0 of the variant, after its disaster, paper obs."""
     return {"task": _TASK_IDS[name], "split": "train", "index": 0, "phase": "after", "obs_mode": "paper",
-            "overrides": {}}
+            "action_mode": "step", "cell_mask": "any", "overrides": {}}
 
 
 class UavbenchTaskClass(TaskClass):
     """A BenchMARL task over one layout of a uavbench task (config: task, split, index, phase,
-    obs_mode, overrides = SystemParams field overrides such as {"horizon_s": 300.0})."""
+    obs_mode, action_mode ("step" or "cell"), cell_mask, overrides = SystemParams field overrides
+    such as {"horizon_s": 300.0})."""
 
     def env_kwargs(self) -> dict[str, Any]:
         """The keyword arguments of `uavbench.parallel_env` this task builds."""
@@ -66,12 +69,14 @@ class UavbenchTaskClass(TaskClass):
             raise ValueError(f"unknown uavbench task config keys {sorted(unknown)}; "
                              f"known: {sorted(default_task_config(self.name))}")
         return {"task": cfg["task"], "split": cfg["split"], "index": int(cfg["index"]), "phase": cfg["phase"],
-                "obs_mode": cfg["obs_mode"], **dict(cfg["overrides"])}
+                "obs_mode": cfg["obs_mode"], "action_mode": cfg["action_mode"], "cell_mask": cfg["cell_mask"],
+                **dict(cfg["overrides"])}
 
     def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None,
                     device: Any) -> Callable[[], Any]:
+        """`num_envs` copies in one batched env (`batch_size=[num_envs]`), as BenchMARL's VMAS tasks."""
         kwargs = self.env_kwargs()
-        return lambda: make_torchrl_env(seed=seed, device=str(device), **kwargs)
+        return lambda: make_torchrl_env(num_envs=num_envs, seed=seed, device=str(device), **kwargs)
 
     def supports_continuous_actions(self) -> bool:
         return False
@@ -85,7 +90,8 @@ class UavbenchTaskClass(TaskClass):
 
         kwargs = self.env_kwargs()
         spec = uavbench.task_spec(kwargs["task"])
-        overrides = {k: v for k, v in kwargs.items() if k not in {"task", "split", "index", "phase", "obs_mode"}}
+        overrides = {k: v for k, v in kwargs.items()
+                     if k not in {"task", "split", "index", "phase", "obs_mode", "action_mode", "cell_mask"}}
         params = spec.params.with_overrides(overrides) if overrides else spec.params
         return spec.n_uavs * params.max_decisions
 
@@ -96,7 +102,7 @@ class UavbenchTaskClass(TaskClass):
         return env.group_map
 
     def _only(self, env: Any, key: str):
-        spec = env.observation_spec.clone()
+        spec = env.full_observation_spec_unbatched.clone()   # BenchMARL's specs are per copy (as VMAS's)
         for group in self.group_map(env):
             for k in list(spec[group].keys()):
                 if k != key:
@@ -116,7 +122,7 @@ class UavbenchTaskClass(TaskClass):
         return None
 
     def action_spec(self, env: Any):
-        return env.full_action_spec
+        return env.full_action_spec_unbatched
 
     @staticmethod
     def env_name() -> str:
@@ -318,6 +324,8 @@ def load_policy(folder: str | Path, *, deterministic: bool = True) -> TorchRLPol
             raise _checkpoint_error(f"{root / WEIGHTS_FILE} does not fit the saved configs: {exc}") from exc
         policy = experiment.policy
         experiment.collector.shutdown()
-    agent = TorchRLPolicyAgent(policy, group=meta["group"], obs_mode=meta["env_kwargs"].get("obs_mode", "paper"),
-                               deterministic=deterministic)
+    env_kwargs = meta["env_kwargs"]
+    agent = TorchRLPolicyAgent(policy, group=meta["group"], obs_mode=env_kwargs.get("obs_mode", "paper"),
+                               deterministic=deterministic, action_mode=env_kwargs.get("action_mode", "step"),
+                               cell_mask=env_kwargs.get("cell_mask", "any"))
     return agent

@@ -11,7 +11,10 @@ and its reward is 0 (docs/interop.md). RLlib reads an action mask only from the 
 `{"observations": obs, "action_mask": mask}`, and `ppo_config(masked=True)` (the default) uses
 RLlib's `ActionMaskingTorchRLModule`: a busy UAV then draws the placeholder action, as in TorchRL.
 With K > 1 each UAV gets its own policy (`uav_<k>`, `policy_mapping_fn` maps the agent id to it)
-or, with `shared=True`, all map to one, `"uav"`.
+or, with `shared=True`, all map to one, `"uav"`. `ppo_config(action_mode="cell")` trains on "fly
+to cell" actions (`Discrete(C*C)`); it needs the mask (`masked=True`): an unmasked policy would
+pick forbidden cells (its own), which the env refuses; for the same reason RLlib's pre-flight env
+check (unmasked random actions) is off with cell actions.
 """
 
 from __future__ import annotations
@@ -90,6 +93,9 @@ def ppo_config(*, shared: bool = False, masked: bool = True, hidden: tuple[int, 
     `masked`: the action mask in the observation and RLlib's action-masking module (see above).
     """
     require("ray.rllib", "uavbench.interop.rllib_env")
+    if env_config.get("action_mode") == "cell" and not masked:
+        raise ValueError("action_mode='cell' needs masked=True: a deciding UAV may not pick its own cell, and "
+                         "RLlib applies the mask only with the action-masking module")
     from ray.rllib.algorithms.ppo import PPOConfig
     from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
@@ -105,7 +111,8 @@ def ppo_config(*, shared: bool = False, masked: bool = True, hidden: tuple[int, 
         env_config = {**env_config, "action_mask_in_obs": True}
     return (
         PPOConfig()
-        .environment(name, env_config=dict(env_config))
+        # RLlib's pre-flight env check steps unmasked random actions, which cell actions may refuse
+        .environment(name, env_config=dict(env_config), disable_env_checking=env_config.get("action_mode") == "cell")
         .env_runners(num_env_runners=0, num_envs_per_env_runner=1)
         .learners(num_learners=0)
         .multi_agent(policies=set(ids), policy_mapping_fn=policy_mapping_fn(shared), policies_to_train=ids)
