@@ -7,7 +7,8 @@ Both sides are TorchRL envs stepped the way TorchRL's collectors step them (`ran
 `step_and_maybe_reset`, which resets finished copies), with random actions within the masks, in one
 process pinned to one core on one torch thread. An agent-step is one UAV at one env step: a batched
 step of B copies with K UAVs counts B x K, a wrapper step K. With `action_mode="cell"` an env step
-is a flight (until a UAV arrives), so it holds several simulator moves; the table gives those too.
+is a flight (until a UAV arrives), so it holds several simulator moves; the table gives those too
+(a lower bound: read from the episode statistics, which a reset clears).
 Rows are measured in `--rounds` interleaved rounds (the wrapper first in each); a rate is the median
 over rounds, a ratio the median of the per-round ratios to the wrapper of the same action mode.
 """
@@ -96,7 +97,8 @@ def main() -> None:
         "paper observation, random actions within the masks.",
         "",
         f"Medians over {args.rounds} interleaved rounds of {args.seconds / args.rounds:g} s per row; moves/s counts "
-        "simulator moves (episodes reset by `step_and_maybe_reset` are not counted in the step that resets).",
+        "simulator moves from the episode statistics, a lower bound (a step that ends and resets an episode "
+        "adds none of its moves).",
         "",
         "| action_mode | env | agent-steps/s | x wrapper | simulator moves/s |",
         "|---|---|---:|---:|---:|",
