@@ -221,3 +221,17 @@ def test_env_factory_makes_cell_envs_metered_in_simulator_moves():
         used = meter.used
         vec.step(np.array([2, 20]))
         assert meter.used == used + 2 + 1   # two moves right, one up
+
+
+def test_a_budget_stops_a_flight_after_exactly_its_moves():
+    """The meter is charged before every simulator step of a flight, so it refuses the move past the budget."""
+    from uavbench.bench import BudgetExceeded
+
+    task = make_task("uavbench/paper-v0", "train", 0)
+    meter = StepMeter("pretrain", 10)
+    with metering(meter):
+        env = EnvFactory(meter)(task, kind="single", action_mode="cell")
+        env.reset()
+        with pytest.raises(BudgetExceeded, match="would exceed the budget"):
+            env.step(19)                                   # 19 moves right, the budget holds 10
+        assert meter.used == 10 and env.unwrapped._session.sim.moves.sum() == 10
