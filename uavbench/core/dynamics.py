@@ -20,12 +20,17 @@ from . import kernel as K
 from .layout import Layout, compile_layout
 from .params import SystemParams
 
-__all__ = ["BatchedSim", "StepResult", "StepHook", "set_step_hook"]
+__all__ = ["BatchedSim", "StepResult", "StepHook", "set_step_hook", "current_step_hook"]
 
 #: Called before every `BatchedSim.step` of the process with the decisions it takes (the ready UAVs over
 #: all copies); may raise to refuse the step. The harness's step meter is one (bench/protocol/budget.py).
 StepHook = Callable[[int], None]
 _step_hook: StepHook | None = None
+
+
+def current_step_hook() -> StepHook | None:
+    """The step hook installed now (None: none); callers that step the kernel themselves call it first."""
+    return _step_hook
 
 
 def set_step_hook(hook: StepHook | None) -> StepHook | None:
@@ -132,6 +137,7 @@ class BatchedSim:
         self._uav_b = np.zeros((b, k, 3), dtype=bool)
         self.gen_time = np.zeros((b, n + 1))              # g_i; column N is the padding sensor
         self.gen_time[:, n] = np.inf
+        self._all_active = np.ones(b, dtype=bool)
         self._bind_views()
         p = self.params
         self._consts = np.array(
@@ -230,6 +236,12 @@ class BatchedSim:
         return self.max_aoi_integral / self.params.horizon_s
 
     # ------------------------------------------------------------------ step
+    def kernel_args(self) -> tuple:
+        """The arrays `kernel.step_kernel` takes after `actions, active` (the state, updated in place), for
+        compiled drivers in the core (`macro_kernel.fly_kernel`); nothing else should write them."""
+        return (self._neighbour, self._cell_sensors, self._cell_sched, self._cell_hover, self.gen_time, self._env_f,
+                self._env_i, self._env_b, self._uav_f, self._uav_i, self._uav_b, self._consts)
+
     def validate_actions(self, actions: ArrayLike) -> NDArray[np.int64]:
         """Check an action array of shape (B, K) for the ready UAVs; entries of busy UAVs are ignored."""
         a = np.asarray(actions)
@@ -253,22 +265,26 @@ class BatchedSim:
             "call reset() first, and again after an episode has terminated"
         )
 
-    def step(self, actions: ArrayLike, *, validate: bool = True) -> StepResult:
-        """Apply the actions (B, K) of ready UAVs and advance every copy to its next epoch."""
+    def step(self, actions: ArrayLike, *, validate: bool = True, active: NDArray[np.bool_] | None = None) -> StepResult:
+        """Apply the actions (B, K) of ready UAVs and advance every copy to its next epoch.
+
+        `active` (B,) bool: step only these copies and leave the others exactly as they are (their
+        state and last results; a copy that needs a reset may be inactive). None: every copy.
+        """
+        act = self._all_active if active is None else np.asarray(active, dtype=bool)
         if _step_hook is not None:
-            _step_hook(int(np.count_nonzero(self.ready)))
+            _step_hook(int(np.count_nonzero(self.ready if active is None else self.ready & act[:, None])))
         if validate:
-            if self.needs_reset.any():
+            if (self.needs_reset & act).any():
                 self._refuse()
             a = self.validate_actions(actions)
         else:
             a = np.asarray(actions, dtype=np.int64)
         stepped = K.step_kernel(
-            a, self._neighbour, self._cell_sensors, self._cell_sched, self._cell_hover, self.gen_time,
+            a, act, self._neighbour, self._cell_sensors, self._cell_sched, self._cell_hover, self.gen_time,
             self._env_f, self._env_i, self._env_b, self._uav_f, self._uav_i, self._uav_b, self._consts,
         )
         if not stepped:
             self._refuse()
-        self.belief.sense(self.uav_cell, self.ready, self._oob_out)
+        self.belief.sense(self.uav_cell, self.ready if active is None else self.ready & act[:, None], self._oob_out)
         return self._result
-
