@@ -2,9 +2,9 @@
 
     PYTHONPATH=. python benchmarks/learning_curves.py --agent cellpick [--task uavbench/paper-v0]
         [--tier standard] [--steps 10000000] [--every 250000] [--seed 0] [--threads 1]
-        [--csv leaderboards/paper/curves/cellpick.csv] [--state leaderboards/paper/curves/state/cellpick.pkl]
+        [--csv leaderboards/paper/curves/cellpick.csv] [--state leaderboards/paper/curves/state/cellpick]
     PYTHONPATH=. python benchmarks/learning_curves.py --agent mldrl --tier paper --steps 20000000 \\
-        --state leaderboards/paper/curves/state/mldrl.pkl
+        --state leaderboards/paper/curves/state/mldrl
     PYTHONPATH=. python benchmarks/learning_curves.py --plot leaderboards/paper/curves/*.csv \\
         --png leaderboards/paper/learning_curves.png --summary benchmarks/results/learning_curves.md
 
@@ -17,11 +17,14 @@ from a checkpoint of that budget. Native agents and MLDRL continue their trainin
 iteration is cut short by the points.
 
 Rows are appended to the CSV as they come, so a run that is stopped keeps its points. With
-`--state`, the whole training state (network, optimiser, random generators, step count) is
-pickled after every point, and a later run with the same `--state` continues from the last point
-exactly as if it had never stopped (checked: same weights; keep `--threads` and the machine's float
-kernels the same), so a curve of many CPU-hours can be
-computed over several sittings or machines. The state file is a pickle: load only files you made.
+`--state DIR`, the agent is saved after every point as its own checkpoint (`agent.save`: tensors in
+safetensors or `weights.pt` read with `weights_only=True`, the rest JSON; never a pickle) with a
+`curve.json` beside it (agent, task, seed, tier, wall clock), and a later run with the same `--state`
+continues from the last point (`load_saved_agent`: weights, history and step count), so a curve of many
+CPU-hours can be computed over several sittings or machines. The optimiser's moments and the random
+generators start afresh at a resume, so a resumed curve is continuous but not bit-identical to one run in
+a single sitting. A state is a cache to resume from, not a result: it is not committed (`.gitignore`);
+rebuild one by re-running the command that made the curve (the CSV keeps the points).
 The plot draws every CSV with the greedy heuristic and the tour on the same test tasks as lines,
 and prints (`--summary`: writes) whether each curve has flattened: the slope of J on log2(steps)
 over its last doubling of steps, with a 95 % CI; "still falling" when the whole CI is below 0.
@@ -33,28 +36,13 @@ from _common import emit_table  # sets the single-thread env first (import befor
 
 import argparse
 import csv
+import json
 import os
-import pickle
+import shutil
 import time
 from pathlib import Path
 
 import numpy as np
-
-#: modules renamed since a state file may have been written (old -> new), so that older states still resume
-RENAMED_MODULES = {"uavbench.agents.mldrl.network": "uavbench.agents.mldrl.mlp_policy",
-                   "uavbench.agents.mldrl.nets": "uavbench.agents.mldrl.policy_kinds",
-                   "uavbench.agents.mldrl.cnn": "uavbench.agents.mldrl.cnn_policy",
-                   "uavbench.agents.sb3.cnn": "uavbench.agents.sb3.cnn_extractor",
-                   "uavbench.agents.grid_cnn": "uavbench.agents.grid_conv",
-                   "uavbench.agents.cnn": "uavbench.agents.cnn_variants"}
-
-
-class _StateUnpickler(pickle.Unpickler):
-    """`pickle.load` that finds the classes of a renamed module (RENAMED_MODULES) under its new name."""
-
-    def find_class(self, module: str, name: str):
-        return super().find_class(RENAMED_MODULES.get(module, module), name)
-
 
 def _test_layouts(task_id: str, n: int):
     from uavbench.tasks import make_task
@@ -84,12 +72,33 @@ def _train_j(history: list[dict], start: int) -> str:
     return f"{np.mean(values[-4:]):.2f}" if values else ""
 
 
-def _save_state(path: Path, state: dict) -> None:
+#: The file beside the agent's checkpoint in a `--state` folder: what curve it belongs to, the wall clock so far.
+STATE_FILE = "curve.json"
+
+
+def _save_state(path: Path, agent, info: dict) -> None:
+    """Save `agent` (its own pickle-free checkpoint) and `info` (JSON) to the folder `path`, atomically."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    with tmp.open("wb") as fh:
-        pickle.dump(state, fh, protocol=pickle.HIGHEST_PROTOCOL)
-    os.replace(tmp, path)  # a run killed while writing keeps the previous state
+    tmp = path.with_name(path.name + ".tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    agent.save(tmp)
+    (tmp / STATE_FILE).write_text(json.dumps(info, indent=1, sort_keys=True) + "\n")
+    old = path.with_name(path.name + ".old")
+    shutil.rmtree(old, ignore_errors=True)
+    if path.exists():
+        os.replace(path, old)
+    os.replace(tmp, path)  # a run killed while writing keeps the previous state (in .old at worst)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _load_state(path: Path):
+    """(agent, info) of a `--state` folder; the agent through `load_saved_agent`, which unpickles nothing."""
+    from uavbench.agents.saved import load_saved_agent
+
+    if not (path / STATE_FILE).is_file():
+        raise SystemExit(f"{path} is not a learning-curve state (no {STATE_FILE}); states are folders now "
+                         "(older .pkl states are not read: rebuild the state by re-running the curve)")
+    return load_saved_agent(path), json.loads((path / STATE_FILE).read_text())
 
 
 def train_curve(args: argparse.Namespace) -> None:
@@ -104,13 +113,12 @@ def train_curve(args: argparse.Namespace) -> None:
     tests = _test_layouts(args.task, args.test_tasks)
     state = None
     if args.state is not None and args.state.exists():
-        with args.state.open("rb") as fh:
-            state = _StateUnpickler(fh).load()
+        agent, state = _load_state(args.state)
         if (state["agent_name"], state["task"], state["seed"], state["tier"]) != (args.agent, args.task, args.seed,
                                                                               args.tier):
             raise SystemExit(f"{args.state} holds the curve of {state['agent_name']} on {state['task']} (seed "
                              f"{state['seed']}, tier {state['tier']}), not this one: pass another --state")
-        agent, wall_before = state["agent"], state["wall_s"]
+        wall_before = float(state["wall_s"])
         print(f"resuming {args.agent} from {agent_steps(agent):,} env steps ({args.state})", flush=True)
     else:
         agent, wall_before = make_agent(args.agent, tier=args.tier, seed=args.seed), 0.0
@@ -133,8 +141,8 @@ def train_curve(args: argparse.Namespace) -> None:
             fh.flush()
             print(f"{args.agent} {steps:,} steps: test J {j:,.0f} ({wall():,.0f} s)", flush=True)
             if args.state is not None:
-                _save_state(args.state, {"agent_name": args.agent, "task": args.task, "seed": args.seed,
-                                         "tier": args.tier, "agent": agent, "wall_s": wall()})
+                _save_state(args.state, agent, {"agent_name": args.agent, "task": args.task, "seed": args.seed,
+                                                "tier": args.tier, "wall_s": wall()})
 
         teacher = getattr(agent.config, "teacher", None)
         if state is None and teacher is not None and args.imitation_steps > 0:
@@ -273,7 +281,8 @@ def main() -> None:
     parser.add_argument("--test-tasks", type=int, default=5)
     parser.add_argument("--csv", type=Path, default=None, help="append the points here")
     parser.add_argument("--state", type=Path, default=None,
-                        help="pickle the training state here after every point, and resume from it if it exists")
+                        help="save the agent's checkpoint (a folder, no pickle) here after every point, and resume "
+                             "from it if it exists")
     parser.add_argument("--plot", nargs="+", default=None, help="draw these CSVs instead of training")
     parser.add_argument("--png", type=Path, default=Path("leaderboards/paper/learning_curves.png"))
     parser.add_argument("--summary", type=Path, default=None,

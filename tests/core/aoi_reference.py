@@ -1,7 +1,7 @@
-"""An independent, deliberately naive reference of the model in MODEL.md (pure Python, no NumPy).
+"""An independent, deliberately naive reference of the model in docs/model.md (pure Python, no NumPy).
 
 The tests compute their expectations with this module (or by hand), never with the code under
-test. It is written straight from MODEL.md: one event at a time, plain floats and lists.
+test. It is written straight from docs/model.md: one event at a time, plain floats and lists.
 """
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-#: Table I of the paper (MODEL.md "Time, moves and AoI"), plus the decision time phi = 0.1 s.
+#: Table I of the paper (docs/model.md "Time, moves and AoI"), plus the decision time phi = 0.1 s.
 TABLE_I: dict[str, float] = {
     "area_side_m": 1000.0,
     "cell_side_m": 50.0,
@@ -44,7 +44,7 @@ def ref_params(**overrides: float) -> dict[str, float]:
 
 
 def xi_of(horizontal_m: float, p: dict[str, float] | None = None) -> float:
-    """Expected upload time of one SN at horizontal distance `horizontal_m` (eqs. 1-4, MODEL.md)."""
+    """Expected upload time of one SN at horizontal distance `horizontal_m` (eqs. 1-4, docs/model.md)."""
     p = TABLE_I if p is None else p
     h = p["altitude_m"]
     d = math.sqrt(horizontal_m**2 + h**2)
@@ -101,7 +101,7 @@ class RefStep:
 
 
 class RefSim:
-    """Event-driven reference of MODEL.md for K UAVs over one sensor map.
+    """Event-driven reference of docs/model.md for K UAVs over one sensor map.
 
     Besides the model it records every packet reception (time, sensor, new generation time)
     so the tests can integrate the AoI numerically.

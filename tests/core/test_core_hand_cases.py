@@ -1,6 +1,6 @@
-"""Hand-computed cases of MODEL.md with the Table I defaults.
+"""Hand-computed cases of docs/model.md with the Table I defaults.
 
-Every expectation is written out from the formulas of MODEL.md in the test itself (with the
+Every expectation is written out from the formulas of docs/model.md in the test itself (with the
 helper `xi_of`, a transcription of eqs. 1-4 in tests/core/aoi_reference.py), never from the
 code under test.
 """
@@ -38,7 +38,7 @@ def test_derived_geometry_defaults():
 
 # ---------------------------------------------------------------------------- upload time
 def _xi_by_hand(horizontal: float) -> float:
-    """Eqs. 1-4 of MODEL.md, Table I values written out literally."""
+    """Eqs. 1-4 of docs/model.md, Table I values written out literally."""
     h, a, b = 62.0, 9.61, 0.16
     d = math.sqrt(horizontal**2 + h**2)
     theta = math.degrees(math.asin(h / d))

@@ -1,7 +1,7 @@
 """Properties of the dynamics on random small layouts and random action sequences (hypothesis).
 
 The expectations come from the independent event-driven reference `aoi_reference.RefSim`
-or from invariants of MODEL.md; the code under test only supplies the observed values.
+or from invariants of docs/model.md; the code under test only supplies the observed values.
 """
 
 from __future__ import annotations
@@ -88,7 +88,7 @@ def test_env_matches_the_reference_model(sc):
         assert [tuple(divmod(int(c), env.sim.cells_per_side)[::-1]) for c in env.sim.uav_cell[0]] == r.cells
         if r.terminated:
             stats = infos[agents[0]]["episode"]
-            if ref.obj_m:  # (with no epoch t_z <= T, J is undefined in MODEL.md; not checked here)
+            if ref.obj_m:  # (with no epoch t_z <= T, J is undefined in docs/model.md; not checked here)
                 assert stats["J"] == pytest.approx(ref.objective, rel=1e-9)
             assert stats["decision_epochs"] == n_steps
             assert stats["time_avg_aoi"] == pytest.approx(ref.time_avg, rel=1e-9, abs=1e-12)
@@ -258,7 +258,7 @@ def test_different_seeds_give_different_maps():
 def test_event_driven_semantics(sc, data):
     """The clock goes to the earliest move end; only ready UAVs act; busy actions are ignored.
 
-    Move ends are predicted here from MODEL.md: a move started at t0 into cell j ends at
+    Move ends are predicted here from docs/model.md: a move started at t0 into cell j ends at
     t0 + phi + l/v + hover_j, an off-grid move at t0 + phi + l/v.
     """
     env = _par_env(sc)

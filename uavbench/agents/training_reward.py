@@ -44,7 +44,7 @@ class TrainingReward:
 
     Stateful per copy (the previous epoch's AoI statistics): call `reset()` when the env is
     reset; copies that terminate are reset by `__call__` itself (the next episode starts at
-    AoI zero, MODEL.md), so it follows a vector env with autoreset.
+    AoI zero, docs/model.md), so it follows a vector env with autoreset.
     """
 
     def __init__(self, mode: str, params: SystemParams, n_envs: int) -> None:

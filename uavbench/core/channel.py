@@ -1,4 +1,4 @@
-"""Air-to-ground channel and expected upload time of one sensor (paper eqs. 1-4, MODEL.md)."""
+"""Air-to-ground channel and expected upload time of one sensor (paper eqs. 1-4, docs/model.md)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ def _distance_m(horizontal_m: ArrayLike, params: SystemParams) -> NDArray[np.flo
 def los_probability(horizontal_m: ArrayLike, params: SystemParams) -> NDArray[np.float64]:
     """P_LoS = 1 / (1 + a exp(-b (theta - a))), theta = elevation angle in degrees.
 
-    The standard air-to-ground form; the paper's `- a` inside arcsin is a typo (MODEL.md).
+    The standard air-to-ground form; the paper's `- a` inside arcsin is a typo (docs/model.md).
     """
     d = _distance_m(horizontal_m, params)
     theta_deg = np.degrees(np.arcsin(params.altitude_m / d))

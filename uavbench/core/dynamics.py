@@ -1,4 +1,4 @@
-"""The state of B environments x K UAVs, and the step of MODEL.md's dynamics over all of them.
+"""The state of B environments x K UAVs, and the step of docs/model.md's dynamics over all of them.
 
 Every face of the simulator (PettingZoo, Gymnasium, the vector env) steps this class. The
 state is a set of NumPy arrays; `step` advances every environment to its next decision epoch,

@@ -1,6 +1,6 @@
 """The compiled step of the dynamics: one loop over the B copies, exact event by event.
 
-This is the only implementation of MODEL.md's dynamics; `BatchedSim.step` calls it for every
+This is the only implementation of docs/model.md's dynamics; `BatchedSim.step` calls it for every
 face of the simulator. It is compiled by Numba (cached on disk after the first call), so the
 same code is fast for one copy and for thousands.
 """

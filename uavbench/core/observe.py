@@ -2,7 +2,7 @@
 
 Both write float32 arrays of shape (B, K, ...) : one observation per UAV of every copy.
 
-Paper mode (MODEL.md, Sec. III-A-1), per UAV k, length N + 2J + 1 + 2(K-1):
+Paper mode (docs/model.md, Sec. III-A-1), per UAV k, length N + 2J + 1 + 2(K-1):
     [ AoI_i / T              for the N sensors            (>= 0)
       (c_j - p_k) / L        x then y, for the J cells     (in [-1, 1])
       max(T - t, 0) / T      remaining time                (in [0, 1])

@@ -23,7 +23,7 @@ def dbm_to_watt(value_dbm: float) -> float:
 
 @dataclass(frozen=True)
 class SystemParams:
-    """Physical and objective parameters; defaults are the paper's Table I (see docs/MODEL.md).
+    """Physical and objective parameters; defaults are the paper's Table I (see docs/model.md).
 
     Units are in the field names' docstrings; every field is validated on construction so a
     bad value fails here with its name, never deep inside the simulator.

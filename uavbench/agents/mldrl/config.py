@@ -42,9 +42,9 @@ class MLDRLConfig:
     ls_ratio: float = 0.5
     """Shrink factor r of the backtracking line search."""
     gamma: float = 0.99
-    """Discount per decision epoch (Table I's alpha_1 = 0.99, see MODEL.md)."""
+    """Discount per decision epoch (Table I's alpha_1 = 0.99, see docs/model.md)."""
     gae_lambda: float = 0.95
-    """GAE lambda (Table I's alpha_2 = 0.95, see MODEL.md)."""
+    """GAE lambda (Table I's alpha_2 = 0.95, see docs/model.md)."""
     normalize_advantages: bool = True
     """Standardise the advantages of each task's batch (mean 0, std 1) before every loss."""
     value_lr: float = 1e-3
