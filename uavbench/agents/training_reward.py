@@ -1,4 +1,4 @@
-"""Training rewards of the learned references: the paper's eq. 14, or the AoI-drop reward aligned with J.
+"""Training rewards of the learned references: any entry of `uavbench.REWARDS`, the AoI-drop one by default.
 
 The env's reward is always the paper's eq. 14 and the leaderboard always ranks by J (eq. 9);
 what an agent *trains on* is its own choice. Measured on paper-v0 (docs/baselines.md, "Training
@@ -14,6 +14,11 @@ reception every AoI grows by exactly `dt_z`, so the bracket is zero). Because ea
 cost `eps1 avg + eps2 max` enters J once per later epoch, a drop at time `t_z` lowers J in
 proportion to the time left, `T - t_z`: the undiscounted return is, up to a constant and
 the near-constant number of epochs, `-J`. The 10 s scale keeps rewards of order 0.1-1.
+
+The rewards themselves live in `uavbench.core.rewards` (the registry `REWARDS`, which every env face
+reads its `reward=` from); a learner's config names one (`train_reward`), `DEFAULT_TRAIN_REWARD`
+when it does not say. The wrappers that hand an env's reward to a learner default to the env's own
+reward (`REWARDS.default`, eq. 14).
 """
 
 from __future__ import annotations
@@ -24,19 +29,23 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..core.params import SystemParams
+from ..core.rewards import REWARDS, RewardStep, evaluate_reward
 
-__all__ = ["TRAIN_REWARDS", "TrainingReward", "check_train_reward"]
+__all__ = ["TRAIN_REWARDS", "DEFAULT_TRAIN_REWARD", "TrainingReward", "check_train_reward"]
 
-#: The training rewards an agent may choose.
-TRAIN_REWARDS: tuple[str, ...] = ("paper", "aoi_drop")
-_SCALE_S = 10.0
+#: The training rewards an agent may choose: the names of `uavbench.REWARDS`.
+TRAIN_REWARDS: tuple[str, ...] = REWARDS.names()
+#: What every learned reference trains on unless its config says otherwise (docs/baselines.md, "Training reward").
+DEFAULT_TRAIN_REWARD = "aoi_drop"
 
 
 def check_train_reward(mode: Any, where: str = "train_reward") -> str:
-    """`mode` if it names a training reward, else a ValueError naming `where` and the choices."""
-    if mode not in TRAIN_REWARDS:
-        raise ValueError(f"{where} must be one of {TRAIN_REWARDS}, got {mode!r}")
-    return str(mode)
+    """`mode` if it names a reward of `uavbench.REWARDS` (None: the env's own), else a ValueError naming `where`."""
+    if mode is None:
+        return REWARDS.default
+    if not isinstance(mode, str) or mode not in REWARDS:
+        raise ValueError(f"{where} must be one of {REWARDS.names()}, got {mode!r}")
+    return mode
 
 
 class TrainingReward:
@@ -47,10 +56,10 @@ class TrainingReward:
     AoI zero, docs/model.md), so it follows a vector env with autoreset.
     """
 
-    def __init__(self, mode: str, params: SystemParams, n_envs: int) -> None:
+    def __init__(self, mode: str | None, params: SystemParams, n_envs: int) -> None:
         self.mode = check_train_reward(mode)
         self.params = params
-        self._w1, self._w2 = float(params.weight_avg_aoi), float(params.weight_max_aoi)
+        self._fn = REWARDS[self.mode]
         self._prev_avg = np.zeros(n_envs)
         self._prev_max = np.zeros(n_envs)
 
@@ -66,18 +75,15 @@ class TrainingReward:
     def __call__(self, env_reward: NDArray[np.floating], info: Mapping[str, Any],
                  terminated: NDArray[np.bool_]) -> NDArray[np.float32]:
         """The training reward of one vector-env step; `info` is the step's info (t, dt, avg_aoi, max_aoi)."""
-        if self.mode == "paper":
+        if self.mode == REWARDS.default:  # the env's own reward, handed through
             return np.asarray(env_reward, dtype=np.float32)
+        paper = np.asarray(env_reward, dtype=np.float64).reshape(-1, 1)
         avg = np.asarray(info["avg_aoi"], dtype=np.float64)
         mx = np.asarray(info["max_aoi"], dtype=np.float64)
-        dt = np.asarray(info["dt"], dtype=np.float64)
-        t = np.asarray(info["t"], dtype=np.float64)
-        w1, w2 = self._w1, self._w2
-        drop = w1 * (self._prev_avg + dt - avg) + w2 * (self._prev_max + dt - mx)
-        drop = np.maximum(drop, 0.0)  # rounding: without a reception the bracket is zero
-        horizon = self.params.horizon_s
-        left = np.clip(horizon - t, 0.0, None) / horizon
-        reward = drop / (w1 + w2) * left / _SCALE_S
+        step = RewardStep(self.params, paper, np.ones(paper.shape, dtype=bool), np.asarray(info["t"], dtype=np.float64),
+                          np.asarray(info["dt"], dtype=np.float64), avg, mx, self._prev_avg.copy(),
+                          self._prev_max.copy())
+        reward = evaluate_reward(self._fn, step)[:, 0]
         self._prev_avg[:] = avg
         self._prev_max[:] = mx
         self.reset(np.asarray(terminated, dtype=bool))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -13,6 +14,7 @@ from ..core.grid import validate_positions
 from ..core.layout import random_positions
 from ..core.observe import OBS_MODES
 from ..core.params import SystemParams
+from ..core.rewards import DEFAULT_REWARD, REWARDS, RewardFn
 
 if TYPE_CHECKING:
     from ..tasks import Task
@@ -39,6 +41,8 @@ class Scenario:
     task_id: str | None = None
     prior: NDArray[np.float64] | None = None
     """The deployment map agents are given ("discover" model), None under full information."""
+    reward: "str | RewardFn" = DEFAULT_REWARD
+    """The reward the env hands out: a name in `uavbench.REWARDS` or a callable of a `RewardStep`."""
 
     @property
     def information(self) -> str:
@@ -49,7 +53,7 @@ class Scenario:
         """What an agent may read: itself under full information, else the prior in place of the true map."""
         if self.prior is None:
             return self
-        return Scenario(self.prior, self.params, self.n_uavs, self.obs_mode, self.render_mode, self.task_id, self.prior)
+        return dataclasses.replace(self, positions=self.prior)
 
 
 def resolve_scenario(
@@ -67,6 +71,7 @@ def resolve_scenario(
     phase: str = "after",
     prior_positions: ArrayLike | None = None,
     information: str | None = None,
+    reward: "str | RewardFn | None" = None,
     **param_overrides: Any,
 ) -> Scenario:
     """Build the scenario from either a registered task, explicit positions, or a seeded random map.
@@ -80,6 +85,9 @@ def resolve_scenario(
     ids: the prior is its pre-disaster layout); `information="full"` or `"discover"` overrides it
     (e.g. a v0 task flown under discovery). With a map of your own, `prior_positions` (N, 2) is
     the deployment map agents are given and switches on discovery.
+
+    `reward`: what the env hands out, a name in `uavbench.REWARDS` (default `"paper"`, eq. 14) or a
+    callable of a `uavbench.core.rewards.RewardStep`; it never changes the dynamics or J.
     """
     if information is not None:
         check_information(information)
@@ -139,4 +147,6 @@ def resolve_scenario(
     n_uavs = 1 if n_uavs is None else n_uavs
     if isinstance(n_uavs, bool) or not isinstance(n_uavs, (int, np.integer)) or n_uavs < 1:
         raise ValueError(f"n_uavs must be an int >= 1, got {n_uavs!r}")
-    return Scenario(np.array(positions, dtype=np.float64), resolved, int(n_uavs), obs_mode, render_mode, task_id, prior)
+    reward = REWARDS.resolve(reward)[1] if callable(reward) else REWARDS.resolve(reward)[0]  # an unknown name: ValueError
+    return Scenario(np.array(positions, dtype=np.float64), resolved, int(n_uavs), obs_mode, render_mode, task_id, prior,
+                    reward)

@@ -45,6 +45,9 @@ class AoIParallelEnv(SessionViews, ParallelEnv):
     ## Reward
     Each UAV is rewarded once per move, at the epoch its move ends: `-e` if it tried to leave the
     area, else `eps1 / (1 + avg AoI) + eps2 / (1 + max AoI)` read at that epoch (eq. 14); 0 while busy.
+    `reward=` picks another: a name in `uavbench.REWARDS` (`"aoi_drop"`: the epoch's AoI drop, the same
+    for every UAV) or a callable of a `uavbench.core.rewards.RewardStep` returning a scalar, (K,)-per-copy
+    or (B, K) values (broadcast). The reward never changes the dynamics or J.
 
     ## Episode end
     The step whose epoch reaches or passes T terminates the episode for every agent (a true
@@ -57,7 +60,7 @@ class AoIParallelEnv(SessionViews, ParallelEnv):
     ## Arguments
     `n_uavs=1`, `sensor_positions=None` ((N, 2) metres), `n_sensors=120` and `seed=0` for a
     uniform random map, `params=SystemParams()` or keyword overrides of its fields,
-    `obs_mode="paper"`, `render_mode=None`, `flat_info=False`, or `task=ID, split="test", index=0,
+    `obs_mode="paper"`, `render_mode=None`, `flat_info=False`, `reward="paper"`, or `task=ID, split="test", index=0,
     phase="after"` for a registered task.
 
     ## Information model

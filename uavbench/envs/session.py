@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 from ..core.belief import KnowledgeView
 from ..core.dynamics import BatchedSim
 from ..core.observe import make_observer
+from ..core.rewards import RewardTracker
 from .config import Scenario
 from .render import FrameRenderer, save_trajectory_png
 
@@ -112,6 +113,7 @@ class SimSession:
         priors = None if scenario.prior is None else [scenario.prior]
         self.sim = BatchedSim([scenario.positions], scenario.params, n_uavs=scenario.n_uavs, priors=priors)
         self.observer = make_observer(self.sim, scenario.obs_mode)
+        self.reward = RewardTracker(scenario.reward, scenario.params, 1)
         self.trail_length = trail_length
         self.full_path: list[list[int]] = [[] for _ in range(scenario.n_uavs)]
         self._renderer: FrameRenderer | None = None
@@ -131,6 +133,7 @@ class SimSession:
 
     def reset(self) -> NDArray[np.float32]:
         self.sim.reset()
+        self.reward.reset()
         self.started = True
         self._done = False
         k = self.scenario.n_uavs
@@ -170,7 +173,7 @@ class SimSession:
                         "max_aoi": t - sim.min_gen_time.item(0)}
         self._done = sim.terminated.item(0)
         self.last_dt = dt
-        self.last_reward = result.reward.tolist()[0]
+        self.last_reward = self.reward(sim, result.reward).tolist()[0]
         self.last_oob = result.out_of_bounds.tolist()[0]
         self._ready = sim.ready.tolist()[0]
         for path, cell in zip(self.full_path, sim.uav_cell.tolist()[0]):

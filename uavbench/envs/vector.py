@@ -14,6 +14,7 @@ from numpy.typing import ArrayLike
 from ..core.dynamics import BatchedSim
 from ..core.grid import validate_positions
 from ..core.observe import make_observer
+from ..core.rewards import RewardTracker
 from .config import resolve_scenario
 from .session import hidden_sim
 
@@ -25,7 +26,8 @@ _AUTORESET_NAMES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": Autoreset
 class AoIVectorEnv(VectorEnv):
     """`num_envs` single-UAV copies of the AoI problem, vectorised over the NumPy core.
 
-    Every copy has the observation, reward and episode end of `AoIEnv`. The copies may share
+    Every copy has the observation, reward (`reward=`, a name in `uavbench.REWARDS` or a callable) and
+    episode end of `AoIEnv`. The copies may share
     one sensor map (the keyword arguments of `AoIEnv`) or each have their own (`layouts`: a
     sequence of `num_envs` (N, 2) arrays with the same N, e.g. several tasks of one family).
 
@@ -89,6 +91,7 @@ class AoIVectorEnv(VectorEnv):
         self.num_envs = int(num_envs)
         self._sim = BatchedSim(maps, scenario.params, n_uavs=1, priors=prior_maps)
         self._observer = make_observer(self._sim, scenario.obs_mode)
+        self._reward = RewardTracker(scenario.reward, scenario.params, self.num_envs)
         low, high = self._observer.low_high()
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
         self.single_action_space = spaces.Discrete(4)
@@ -122,6 +125,7 @@ class AoIVectorEnv(VectorEnv):
             if not self._started and not mask.all():
                 raise ValueError("the first reset must reset every copy")
         self._sim.reset(mask)
+        self._reward.reset(mask)
         self._pending_reset[:] = False if mask is None else self._pending_reset & ~mask
         self._started = True
         return self._observer()[:, 0].copy(), {}
@@ -142,14 +146,16 @@ class AoIVectorEnv(VectorEnv):
         resetting = self._pending_reset.copy() if next_step else None
         if next_step and resetting.any():
             sim.reset(resetting)
+            self._reward.reset(resetting)
         self._actions[:, 0] = a
         result = sim.step(self._actions, validate=False)
-        rewards = result.reward[:, 0].copy()
+        rewards = self._reward(sim, result.reward)[:, 0].copy()
         terminated = result.terminated.copy()
         if next_step and resetting.any():
             # Copies reset at this step ran their first move from t = 0; Gymnasium's next-step
             # convention returns the reset observation instead, so undo that move.
             sim.reset(resetting)
+            self._reward.reset(resetting)
             rewards[resetting] = 0.0
             terminated[resetting] = False
         infos = self._infos(result.out_of_bounds[:, 0])
@@ -166,6 +172,7 @@ class AoIVectorEnv(VectorEnv):
                                    "_episode": terminated.copy()}
             infos["_final_info"] = terminated.copy()
             sim.reset(terminated)
+            self._reward.reset(terminated)
             obs = self._observer()[:, 0].copy()
         truncated = np.zeros(self.num_envs, dtype=bool)
         return obs, rewards, terminated, truncated, infos

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..grid_conv import CONV_CHANNELS, check_channels, check_network
+from ..training_reward import DEFAULT_TRAIN_REWARD
 
 __all__ = ["MLDRLConfig", "TIER_PRESETS"]
 
@@ -75,7 +76,7 @@ class MLDRLConfig:
     act_mode: str = "sample"
     """How `act` picks actions: "sample" (seeded draws from the policy, the default: its argmax
     gets stuck in loops, docs/baselines.md "Training reward") or "greedy" (argmax)."""
-    train_reward: str = "aoi_drop"
+    train_reward: str = DEFAULT_TRAIN_REWARD
     """What the rollouts are rewarded with: "aoi_drop" (J-aligned, default) or "paper" (eq. 14);
     `uavbench.agents.training_reward`. The env's reward and the scores are unaffected."""
     device: str = "cpu"

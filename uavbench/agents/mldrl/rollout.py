@@ -67,7 +67,7 @@ class Rollout:
 
 def collect(env, codec: ObsCodec, policy: Callable[[Tensor], Tensor], *, max_steps: int,
             gen: torch.Generator, device: torch.device, dtype: torch.dtype, greedy: bool = False,
-            train_reward: str = "paper", params=None) -> Rollout:
+            train_reward: str | None = None, params=None) -> Rollout:
     """Run every copy of `env` (an AoIVectorEnv, autoreset "same_step") for one episode.
 
     `policy(codes (B, code_dim)) -> logits (B, 4)` is called once per step under no_grad.

@@ -42,6 +42,7 @@ from ...core.params import SystemParams
 from ..mldrl.meta import MetaProblem, adapt_one, inner_path, trpo_meta_step
 from ..mldrl.trainer import subsample
 from ..sampling import sample_from_logits
+from ..training_reward import DEFAULT_TRAIN_REWARD
 from .controllers import CELL_FEATURES, CellController
 from .networks import CellScorer
 from .ppo import gae
@@ -79,7 +80,7 @@ class CellMetaConfig:
     """Episodes per adaptation batch (one inner update each); None: W."""
     adapt_lr: float | None = None
     """Step size of the adaptation updates; None: inner_lr."""
-    train_reward: str = "aoi_drop"
+    train_reward: str = DEFAULT_TRAIN_REWARD
 
     def __post_init__(self) -> None:
         for name, low in {"I": 1, "W": 1, "n_inner_steps": 1, "cg_iters": 1, "ls_backtracks": 1,

@@ -29,7 +29,7 @@ from ...core.dynamics import BatchedSim
 from ...core.layout import Layout, compile_layout
 from ...core.params import SystemParams
 from ..sampling import sample_from_logits
-from ..training_reward import check_train_reward
+from ..training_reward import DEFAULT_TRAIN_REWARD, check_train_reward
 from .rollout import DecisionBatch, run_episodes
 from .teachers import Teacher
 
@@ -55,7 +55,7 @@ class PPOConfig:
     max_grad_norm: float = 0.5
     target_kl: float | None = 0.03
     """Stop an iteration's epochs once the approximate KL passes 1.5 x this (None: never)."""
-    train_reward: str = "aoi_drop"
+    train_reward: str = DEFAULT_TRAIN_REWARD
     """The reward trained on: "aoi_drop" (J-aligned, default) or "paper" (eq. 14)."""
     imitation_fraction: float = 0.0
     """Share of the pre-training budget spent imitating the teacher (DAgger) before PPO."""

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from ...core.dynamics import BatchedSim
 from ...core.observe import make_observer
-from ..training_reward import TrainingReward
+from ..training_reward import DEFAULT_TRAIN_REWARD, TrainingReward
 from .controllers import Controller
 
 __all__ = ["DecisionBatch", "PolicyFn", "run_episodes", "SingleUAV"]
@@ -88,7 +88,7 @@ class SingleUAV:
 
 
 def run_episodes(sim: BatchedSim, controller: Any, policy: PolicyFn, *, gamma: float,
-                 train_reward: str = "aoi_drop",
+                 train_reward: str = DEFAULT_TRAIN_REWARD,
                  teacher: Callable[[dict[str, NDArray]], NDArray[np.int64]] | None = None,
                  max_env_steps: int | None = None) -> DecisionBatch:
     """One episode of every copy of `sim`, recorded as a `DecisionBatch` (see the module doc).

@@ -163,7 +163,7 @@ class SB3Agent(Agent):
 
     # ------------------------------------------------------------------ envs (fleet overrides)
     def _make_env(self, layouts: Sequence[ArrayLike], params: SystemParams, n_uavs: int, n_envs: int,
-                  train_reward: str = "paper", make_venv: Callable[[int], Any] | None = None):
+                  train_reward: str | None = None, make_venv: Callable[[int], Any] | None = None):
         if n_uavs != 1:
             raise ValueError(f"{self.name} drives one UAV; this task has K = {n_uavs}: use the parameter-shared "
                              "fleet agents 'ppo-shared' / 'tlppo-shared' (uavbench.agents.sb3.SharedPPOAgent)")

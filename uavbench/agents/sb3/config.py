@@ -194,9 +194,9 @@ def load_config(
     if activation not in ("tanh", "relu"):
         raise ValueError(f"{path}: activation must be 'tanh' or 'relu', got {activation!r}")
     own = {k: merged.pop(k) for k in list(merged) if k in OWN_KEYS}
-    from ..training_reward import check_train_reward
+    from ..training_reward import DEFAULT_TRAIN_REWARD, check_train_reward
 
-    check_train_reward(own.setdefault("train_reward", "aoi_drop"), f"{path}: train_reward")
+    check_train_reward(own.setdefault("train_reward", DEFAULT_TRAIN_REWARD), f"{path}: train_reward")
     if own.setdefault("act_mode", "greedy") not in ("greedy", "sample"):
         raise ValueError(f"{path}: act_mode must be 'greedy' or 'sample', got {own['act_mode']!r}")
     if "network" in own:

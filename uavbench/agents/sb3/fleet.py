@@ -37,6 +37,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from ...core.params import SystemParams
 from ...envs.parallel import AoIParallelEnv
+from ...core.rewards import REWARDS
 from ..training_reward import TrainingReward, check_train_reward
 from .vec_env import LayoutPool
 
@@ -117,7 +118,7 @@ class FleetSB3VecEnv(VecEnv):
     """
 
     def __init__(self, layouts: Sequence[ArrayLike], params: SystemParams, *, n_uavs: int,
-                 n_envs: int | None = None, train_reward: str = "paper") -> None:
+                 n_envs: int | None = None, train_reward: str | None = None) -> None:
         self.pool = LayoutPool(layouts)
         n = len(self.pool) if n_envs is None else int(n_envs)
         if n < 1:
@@ -181,7 +182,7 @@ class FleetSB3VecEnv(VecEnv):
             acts = {a: int(self._actions[c * k + j]) for j, a in enumerate(self.agents) if ready[j]}
             observations, rew, terms, _, step_infos = env.step(acts)
             self._epochs[c] += 1
-            if self.train_reward == "paper":
+            if self.train_reward == REWARDS.default:  # each UAV's own eq. 14
                 for j, agent in enumerate(self.agents):
                     rewards[c * k + j] = rew[agent]
             else:  # the team's AoI drop of this epoch, for every UAV of the copy

@@ -45,7 +45,7 @@ class SharedPPOAgent(SB3Agent):
         return {**super()._policy_kwargs(cfg), "features_extractor_class": DropReadyFlag}
 
     def _make_env(self, layouts: Sequence[ArrayLike], params: SystemParams, n_uavs: int, n_envs: int,
-                  train_reward: str = "paper", make_venv: Callable[[int], Any] | None = None):
+                  train_reward: str | None = None, make_venv: Callable[[int], Any] | None = None):
         if make_venv is not None:
             raise NotImplementedError(f"{self.name} builds fleet envs of a known map: it cannot adapt under the "
                                       "'discover' information model yet (docs/model.md)")

@@ -75,7 +75,7 @@ class AoISB3VecEnv(VecEnv):
       params: the `SystemParams` of the layouts (e.g. `task.params`).
       n_envs: number of copies (default: `len(layouts)`).
       obs_mode: "paper" (default) or "grid".
-      train_reward: the reward handed to SB3: "paper" (the env's eq. 14, the default here) or
+      train_reward: the reward handed to SB3, a name in `uavbench.REWARDS`: None or "paper" (the env's eq. 14) or
         "aoi_drop" (`uavbench.agents.training_reward`). Episode returns `r` in the infos are
         always the env's eq. 14 returns, whatever the agent trains on.
 
@@ -90,7 +90,7 @@ class AoISB3VecEnv(VecEnv):
         *,
         n_envs: int | None = None,
         obs_mode: str = "paper",
-        train_reward: str = "paper",
+        train_reward: str | None = None,
         make_venv: Callable[[int], Any] | None = None,
     ) -> None:
         self._make_venv = make_venv

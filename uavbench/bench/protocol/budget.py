@@ -252,7 +252,9 @@ class EnvFactory(_BudgetReadouts):
     `kind="vector"`, a sequence of them (one copy per task, cycling when `num_envs` is larger).
     `kind`: "parallel" (`AoIParallelEnv`, the task's K UAVs), "single" (`AoIEnv`, K = 1 only)
     or "vector" (`AoIVectorEnv`, K = 1 only; `autoreset_mode` may be passed). `obs_mode`
-    defaults to the agent's. Every env it makes shares one budget.
+    defaults to the agent's; other keywords go to the env (e.g. `reward=`, a name in
+    `uavbench.REWARDS` or a callable: what the agent trains on; J is the same). Every env it makes
+    shares one budget.
     """
 
     def __init__(self, meter: StepMeter, obs_mode: str = "paper") -> None:
