@@ -7,7 +7,7 @@ import pytest
 
 import uavbench.agents as ua
 from agent_helpers import sensors_at, tiny_params
-from uavbench.agents import Agent, NotPrivilegedError, evaluate, list_agents, make_agent, register_agent
+from uavbench.agents import Agent, AgentSpec, NotPrivilegedError, evaluate, list_agents, make_agent, register_agent
 from uavbench.agents.registry import _REGISTRY
 
 
@@ -32,24 +32,32 @@ def test_unknown_config_key_is_a_type_error_naming_it():
         make_agent("random", speed=3)
 
 
-def test_registering_twice_is_an_error():
-    class Still(Agent):
-        def act(self, obs, context):
-            return np.zeros((context.n_envs, context.n_uavs), dtype=np.int64)
+class Still(Agent):
+    def act(self, obs, context):
+        return np.zeros((context.n_envs, context.n_uavs), dtype=np.int64)
 
-    register_agent("test-still", Still)
+
+def not_an_agent():
+    return object()
+
+
+def test_registering_twice_is_an_error():
+    spec = AgentSpec("test-still", f"{__name__}:Still")
+    register_agent(spec)
     try:
         with pytest.raises(ValueError, match="already registered"):
-            register_agent("test-still", Still)
+            register_agent(spec)
         with pytest.raises(ValueError, match="lower-case"):
-            register_agent("Bad Name", Still)
+            AgentSpec("Bad Name", f"{__name__}:Still")
+        with pytest.raises(TypeError, match="takes an AgentSpec"):
+            register_agent(Still)  # the one way to register is a spec
         assert isinstance(make_agent("test-still"), Still)
     finally:
         del _REGISTRY["test-still"]
 
 
 def test_factory_must_return_an_agent():
-    register_agent("test-not-an-agent", lambda: object())
+    register_agent(AgentSpec("test-not-an-agent", f"{__name__}:not_an_agent"))
     try:
         with pytest.raises(TypeError, match="not a uavbench Agent"):
             make_agent("test-not-an-agent")

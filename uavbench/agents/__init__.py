@@ -5,6 +5,8 @@
     ['greedy-max-aoi', 'random', 'tour']
     >>> res = ua.evaluate(ua.make_agent("greedy-max-aoi"), "uavbench/paper-v0", index=0, episodes=1)
 
+Every registered agent is an `AgentSpec` (`spec.py`), the built-in ones one declarative file each in
+`specs/`: the harness reads the spec, the class is imported when an agent is made.
 docs/agents.md documents the interface and the references; docs/bounds.md the lower bounds.
 """
 
@@ -14,27 +16,17 @@ from .discovery import BeliefGreedyAgent, ReplanTourAgent, StaleTourAgent
 from .evaluate import METRICS, EvalResult, evaluate, task_bound
 from .greedy import GreedyMaxAoIAgent
 from .random_agent import RandomAgent
-from .registry import AgentSpec, agent_spec, list_agents, make_agent, register_agent
+from .registry import agent_spec, list_agents, make_agent, register_agent, register_spec_files
+from .spec import AgentSpec
 from .tour import TourAgent
 
 __all__ = [
     "Agent", "AgentContext", "WorldView", "NotPrivilegedError",
-    "register_agent", "list_agents", "make_agent", "agent_spec", "AgentSpec",
+    "register_agent", "register_spec_files", "list_agents", "make_agent", "agent_spec", "AgentSpec",
     "evaluate", "EvalResult", "METRICS", "task_bound",
     "objective_lower_bound", "BoundResult",
     "RandomAgent", "GreedyMaxAoIAgent", "TourAgent", "StaleTourAgent", "BeliefGreedyAgent", "ReplanTourAgent",
 ]
 
 
-def _register_references() -> None:
-    for cls in (RandomAgent, GreedyMaxAoIAgent, TourAgent, StaleTourAgent, BeliefGreedyAgent, ReplanTourAgent):
-        if cls.name not in list_agents():
-            register_agent(cls.name, cls)
-
-
-_register_references()
-
-# The learned references register themselves without importing torch (it loads on first use).
-from . import mldrl as _mldrl  # noqa: E402,F401
-from . import sb3 as _sb3  # noqa: E402,F401
-from . import native as _native  # noqa: E402,F401
+register_spec_files()  # every built-in agent, from its declarative file in specs/ (nothing is imported yet)

@@ -23,7 +23,52 @@ def test_registered_agents_carry_a_code_fingerprint():
     tour, cellpick = load_agent("tour"), load_agent("cellpick")
     assert tour.source.startswith("code:") and cellpick.source.startswith("code:")
     assert tour.source != cellpick.source  # the native package is part of cellpick's code, not the tour's
-    assert registered_source(cellpick.factory) == cellpick.source  # a function of the files: stable
+    assert registered_source(cellpick.spec) == cellpick.source  # a function of the files: stable
+
+
+_NORMALIZED: dict[Path, bytes] = {}
+
+
+def _edited(monkeypatch, code_hash, edited: str) -> dict[str, str]:
+    """Every registered agent's fingerprint as if the file `edited` (under uavbench/agents) had changed."""
+    from uavbench.agents import agent_spec, list_agents
+
+    real = code_hash.normalized_source
+
+    def fake(path: Path) -> bytes:
+        if path not in _NORMALIZED:
+            _NORMALIZED[path] = real(path)
+        data = _NORMALIZED[path]
+        return data + b"an edit" if path.resolve() == (code_hash._AGENTS / edited).resolve() else data
+
+    monkeypatch.setattr(code_hash, "normalized_source", fake)
+    code_hash._digest.cache_clear()
+    try:
+        return {name: registered_source(agent_spec(name)) for name in list_agents()}
+    finally:
+        monkeypatch.setattr(code_hash, "normalized_source", real)
+        code_hash._digest.cache_clear()
+
+
+def test_editing_one_agent_changes_only_the_run_ids_of_the_agents_its_code_reaches(monkeypatch):
+    from uavbench.agents import agent_spec, list_agents
+    from uavbench.bench.protocol import code_hash
+
+    before = {name: registered_source(agent_spec(name)) for name in list_agents()}
+
+    def changed(edited: str) -> set[str]:
+        after = _edited(monkeypatch, code_hash, edited)
+        return {name for name in before if after[name] != before[name]}
+
+    assert changed("random_agent.py") == {"random"}
+    assert changed("specs/tour.toml") == {"tour"}  # an agent's own spec file: its presets, its limits
+    assert changed("native/cell_meta.py") == {"mldrl-cell"}  # the meta-learner, not the other native agents
+    sb3 = {"tlppo", "tla2c", "tldqn", "ppo", "a2c", "dqn", "tlppo-shared", "ppo-shared"}
+    assert changed("sb3/agent.py") == sb3
+    assert changed("configs/dqn.toml") == {"tldqn", "dqn"}
+    tour = changed("tour.py")  # the tour is code of the agents that plan or explore with it
+    assert {"tour", "tour-stale", "tour-replan", "cellpick"} <= tour and not tour & (sb3 | {"random", "mldrl"})
+    assert changed("base.py") == set(before)  # the interface every agent imports
 
 
 def _rec(run_id: str, created: str, seed: int = 0) -> dict:
@@ -38,17 +83,20 @@ def test_the_newest_record_of_a_cell_supersedes_the_others():
     assert [r["run_id"] for r in superseded] == ["old"]
 
 
-def test_an_agent_package_that_imports_another_hashes_it_too(tmp_path: Path, monkeypatch):
+def test_a_declared_package_is_hashed_whole_and_its_imports_are_followed(tmp_path: Path, monkeypatch):
+    from uavbench.agents import AgentSpec
     from uavbench.bench.protocol import code_hash
 
     agents = tmp_path / "uavbench" / "agents"
-    for name, body in {"alpha/__init__.py": "from ..beta.core import g\n", "beta/__init__.py": "",
-                       "beta/core.py": "def g():\n    return 1\n", "gamma/__init__.py": "x = 1\n"}.items():
+    for name, body in {"alpha/__init__.py": "", "alpha/agent.py": "from ..beta.core import g\n",
+                       "alpha/extra.py": "x = 2\n", "beta/__init__.py": "", "beta/core.py": "def g():\n    return 1\n",
+                       "beta/other.py": "y = 1\n", "gamma/__init__.py": "x = 1\n"}.items():
         path = agents / name
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(body)
     monkeypatch.setattr(code_hash, "_AGENTS", agents)
-    owned = {p.relative_to(agents).as_posix() for p in code_hash._own_files(agents / "alpha" / "__init__.py")}
-    assert owned == {"alpha/__init__.py", "beta/__init__.py", "beta/core.py"}  # beta followed, gamma not
-    assert {p.relative_to(agents).as_posix() for p in code_hash._own_files(agents / "gamma" / "__init__.py")} \
-        == {"gamma/__init__.py"}
+    spec = AgentSpec("alpha", "uavbench.agents.alpha.agent:A")
+    owned = {p.relative_to(agents).as_posix() for p in code_hash.agent_files(spec)}
+    assert owned == {"alpha/__init__.py", "alpha/agent.py", "beta/__init__.py", "beta/core.py"}  # not other, gamma
+    whole = AgentSpec("alpha", "uavbench.agents.alpha.agent:A", code=("uavbench.agents.alpha",))
+    assert {p.relative_to(agents).as_posix() for p in code_hash.agent_files(whole)} == owned | {"alpha/extra.py"}

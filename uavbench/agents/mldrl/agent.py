@@ -51,7 +51,9 @@ class MLDRLAgent(Agent):
 
     Args:
       config: an `MLDRLConfig` (or a dict of its fields); default: the preset of `tier`, else Table I.
-      tier: name of a budget tier whose preset (`MLDRLConfig.for_tier`) is the base configuration.
+      tier: name of a budget tier whose preset (`MLDRLConfig.for_tier`: uavbench/agents/specs/mldrl.toml) is the
+        base configuration.
+      seed: the `MLDRLConfig.seed` (the harness passes the run's seed by name).
       param_overrides: `SystemParams` fields overridden in every task it trains or adapts on
         (e.g. {"horizon_s": 60.0} for quick experiments; empty for the benchmark).
       **hyper: `MLDRLConfig` fields overriding the base configuration.
@@ -62,13 +64,15 @@ class MLDRLAgent(Agent):
     privileged = False
     obs_mode = "paper"
 
-    def __init__(self, config: MLDRLConfig | dict | None = None, *, tier: str | None = None,
+    def __init__(self, config: MLDRLConfig | dict | None = None, *, tier: str | None = None, seed: int | None = None,
                  param_overrides: dict[str, float] | None = None, **hyper: Any) -> None:
         if isinstance(config, dict):
             config = MLDRLConfig.from_dict(config)
         if config is not None and not isinstance(config, MLDRLConfig):
             raise TypeError(f"config must be an MLDRLConfig, a dict or None, got {type(config).__name__}")
-        base = config if config is not None else (MLDRLConfig.for_tier(tier) if tier else MLDRLConfig())
+        if seed is not None:  # the harness passes the run's seed by name
+            hyper["seed"] = seed
+        base = config if config is not None else MLDRLConfig.for_tier(tier)
         fields = {f.name for f in dataclasses.fields(MLDRLConfig)}
         unknown = sorted(set(hyper) - fields)
         if unknown:

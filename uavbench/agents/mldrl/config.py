@@ -7,9 +7,10 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..grid_conv import CONV_CHANNELS, check_channels, check_network
+from ..spec import builtin_preset
 from ..training_reward import DEFAULT_TRAIN_REWARD
 
-__all__ = ["MLDRLConfig", "TIER_PRESETS"]
+__all__ = ["MLDRLConfig"]
 
 _DTYPES = ("float32", "float64")
 _ACT_MODES = ("greedy", "sample")
@@ -165,19 +166,7 @@ class MLDRLConfig:
         return cls(**data)
 
     @classmethod
-    def for_tier(cls, tier: str, **overrides: Any) -> "MLDRLConfig":
-        """The preset of a budget tier (`TIER_PRESETS`, see docs/mldrl.md), with `overrides` applied."""
-        if tier not in TIER_PRESETS:
-            raise ValueError(f"unknown tier {tier!r}; MLDRL presets exist for {sorted(TIER_PRESETS)}")
-        return cls(**{**TIER_PRESETS[tier], **overrides})
-
-
-#: Per-tier presets. One meta-iteration costs at most 2 * I * W * ceil(T / (phi + l/v)) env steps
-#: (training + validation episodes; 2 * I * W * 693 with the paper's T = 1800 s), so the tier budget
-#: fixes how many meta-iterations fit (docs/mldrl.md, "Budget tiers").
-TIER_PRESETS: dict[str, dict[str, Any]] = {
-    "smoke": {"I": 2, "W": 2, "hidden": 64, "value_epochs": 1},
-    "quick": {"I": 4, "W": 2},
-    "standard": {"I": 8, "W": 4},
-    "paper": {"I": 20, "W": 20, "M": 100, "task_chunk": 5},
-}
+    def for_tier(cls, tier: str | None, **overrides: Any) -> "MLDRLConfig":
+        """The preset of a budget tier (uavbench/agents/specs/mldrl.toml; docs/mldrl.md), with `overrides` applied;
+        Table I for None, a ValueError listing the tiers for an unknown one."""
+        return cls(**{**builtin_preset("mldrl", tier), **overrides})

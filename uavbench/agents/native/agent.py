@@ -27,6 +27,7 @@ from ..base import Agent, AgentContext
 from ..discovery import ReplanTourAgent, layout_of_cells, merge_with_memory
 from ..checkpoint import CheckpointError, library_versions, load_checkpoint_dir, save_checkpoint_dir
 from ..sampling import sample_from_logits
+from ..spec import builtin_preset
 from .config import NativeConfig
 from .controllers import CELL_FEATURES, CellController, MoveController
 from .fleet import FLEET_FEATURES, FleetCellController, FleetGreedyTeacher
@@ -48,7 +49,8 @@ class NativeAgent(Agent):
 
     Args:
       config: a `NativeConfig` (or a dict of its fields); default: the preset of `tier`.
-      tier: name of a budget tier whose preset (`NativeConfig.for_tier`) is the base configuration.
+      tier: name of a budget tier whose preset (the agent's spec file, uavbench/agents/specs/<name>.toml)
+        changes the default configuration; an unknown tier is a ValueError listing the tiers.
       seed: seeds the network's initialisation, the rollouts' layouts and draws, and the minibatches.
       **changes: `NativeConfig` or `PPOConfig` fields overriding the base configuration.
     """
@@ -65,7 +67,7 @@ class NativeAgent(Agent):
             config = NativeConfig.from_dict(config)
         if config is not None and not isinstance(config, NativeConfig):
             raise TypeError(f"config must be a NativeConfig, a dict or None, got {type(config).__name__}")
-        base = config if config is not None else NativeConfig.for_tier(tier)
+        base = config if config is not None else NativeConfig().replace(**self._preset(tier))
         try:
             self.config = base.replace(**changes) if changes else base
         except TypeError as exc:
@@ -330,6 +332,11 @@ class NativeAgent(Agent):
                              "(cellpick-fleet drives fleets)")
         self.n_uavs = k
 
+    @classmethod
+    def _preset(cls, tier: str | None) -> dict[str, Any]:
+        """The `NativeConfig` changes of `tier` in this agent's spec file ({} for None)."""
+        return builtin_preset(cls.name, tier)
+
     # ------------------------------------------------------------------ checkpoints
     def save(self, path: str | os.PathLike) -> None:
         """Write the agent (config, system parameters, weights, history) to the directory `path`."""
@@ -389,7 +396,7 @@ class CellPickRLAgent(NativeAgent):
     def __init__(self, config: NativeConfig | dict | None = None, *, tier: str | None = None, seed: int = 0,
                  **changes: Any) -> None:
         if config is None:
-            config = NativeConfig.for_tier(tier, teacher=None)
+            config = NativeConfig(teacher=None).replace(**self._preset(tier))
         super().__init__(config, tier=tier, seed=seed, **changes)
 
 
@@ -403,7 +410,8 @@ class NativePPOAgent(NativeAgent):
     def __init__(self, config: NativeConfig | dict | None = None, *, tier: str | None = None, seed: int = 0,
                  **changes: Any) -> None:
         if config is None:
-            config = NativeConfig.for_tier(tier, controller="move", teacher=None, pretrain_phases=("before",))
+            config = NativeConfig(controller="move", teacher=None, pretrain_phases=("before",)).replace(
+                **self._preset(tier))
         super().__init__(config, tier=tier, seed=seed, **changes)
 
 
@@ -417,7 +425,7 @@ class FleetCellPickAgent(NativeAgent):
     def __init__(self, config: NativeConfig | dict | None = None, *, tier: str | None = None, seed: int = 0,
                  **changes: Any) -> None:
         if config is None:
-            config = NativeConfig.for_tier(tier, controller="fleet")
+            config = NativeConfig(controller="fleet").replace(**self._preset(tier))
         super().__init__(config, tier=tier, seed=seed, **changes)
 
 

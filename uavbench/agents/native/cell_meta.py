@@ -48,7 +48,7 @@ from .networks import CellScorer
 from .ppo import gae
 from .rollout import DecisionBatch, run_episodes
 
-__all__ = ["CellMetaConfig", "CellMetaTrainer", "META_TIER_PRESETS"]
+__all__ = ["CellMetaConfig", "CellMetaTrainer"]
 
 
 @dataclass(frozen=True)
@@ -122,18 +122,8 @@ class CellMetaConfig:
             raise ValueError(f"unknown CellMetaConfig field(s) {unknown}")
         return cls(**data)
 
-    @classmethod
-    def for_tier(cls, tier: str | None, **changes: Any) -> "CellMetaConfig":
-        return cls(**{**META_TIER_PRESETS.get(tier or "", {}), **changes})
 
 
-#: Tasks and episodes per meta-iteration by budget tier (as MLDRL's presets, docs/native.md).
-META_TIER_PRESETS: dict[str, dict[str, Any]] = {
-    "smoke": {"I": 2, "W": 2, "value_epochs": 1},
-    "quick": {"I": 4, "W": 2},
-    "standard": {"I": 8, "W": 4},
-    "paper": {"I": 20, "W": 20, "task_chunk": 5},
-}
 
 
 class _TaggedController:

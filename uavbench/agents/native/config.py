@@ -93,22 +93,3 @@ class NativeConfig:
             if key in data:
                 data[key] = tuple(data[key])
         return cls(**data)
-
-    @classmethod
-    def for_tier(cls, tier: str | None, **base: Any) -> "NativeConfig":
-        """The preset of a budget tier: copies per iteration and the imitation share fit its budget."""
-        config = cls(**base)
-        presets = {
-            "smoke": dict(n_envs=2, imitation_fraction=0.5, adapt_n_envs=1),
-            "quick": dict(n_envs=8, imitation_fraction=0.6, adapt_n_envs=2),
-            "standard": dict(n_envs=32, imitation_fraction=0.3, adapt_n_envs=8),
-            "paper": dict(n_envs=128, minibatch=1024, imitation_fraction=0.02, adapt_n_envs=32),
-        }
-        if tier is None:
-            return config
-        if tier not in presets:
-            return config
-        changes = dict(presets[tier])
-        if config.teacher is None:
-            changes["imitation_fraction"] = 0.0
-        return config.replace(**changes)

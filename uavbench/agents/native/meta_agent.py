@@ -19,6 +19,7 @@ from torch.func import functional_call
 
 from ...core.params import SystemParams
 from ..checkpoint import CheckpointError, library_versions, load_checkpoint_dir, save_checkpoint_dir
+from ..spec import builtin_preset
 from . import META_NOTE
 from .agent import FORMAT, FORMAT_VERSION, META_FILE, NativeAgent
 from .cell_meta import CellMetaConfig, CellMetaTrainer
@@ -62,10 +63,15 @@ class MLDRLCellAgent(NativeAgent):
             raise ValueError("mldrl-cell meta-trains the cell picker: NativeConfig.controller must be 'cell'")
         if isinstance(meta, dict):
             meta = CellMetaConfig.from_dict(meta)
-        base = meta if meta is not None else CellMetaConfig.for_tier(tier)
+        base = meta if meta is not None else CellMetaConfig(**builtin_preset(self.name, tier).get("meta", {}))
         self.meta = base.replace(**meta_changes) if meta_changes else base
         self.trainer: CellMetaTrainer | None = None
         self._session: dict[str, Any] | None = None
+
+    @classmethod
+    def _preset(cls, tier: str | None) -> dict[str, Any]:
+        """The `NativeConfig` changes of `tier` (its spec's `meta` table is the `CellMetaConfig`'s)."""
+        return {k: v for k, v in builtin_preset(cls.name, tier).items() if k != "meta"}
 
     def __repr__(self) -> str:
         return f"MLDRLCellAgent(I={self.meta.I}, W={self.meta.W}, teacher={self.config.teacher!r}, seed={self.seed})"

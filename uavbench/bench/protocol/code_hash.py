@@ -1,22 +1,22 @@
 """A fingerprint of a registered agent's code, so that changed code is never resumed from old records.
 
-`registered_source(factory)` hashes, as syntax trees without docstrings (a comment or docstring
-edit changes nothing; any change of code does): the module or package that defines the factory,
-the other agent packages its code imports (e.g. `native.cell_meta` uses `mldrl.meta`), the shared modules of `uavbench.agents` (its top-level files and `configs/`), and the simulation
-core (`uavbench.core`), whose dynamics every score rests on. The result, "code:<sha256>", is the
-`agent_source` of registered agents in every cell's config hash (docs/protocol.md).
+`registered_source(spec)` hashes, as syntax trees without docstrings (a comment or docstring edit
+changes nothing; any change of code does): the agent's spec file, the module its `path` names, the
+modules and files its spec's `code` declares, every module of `uavbench.agents` these import (followed
+module by module, so editing one agent changes only the run ids of the agents whose code reaches it),
+and the simulation core (`uavbench.core`), whose dynamics every score rests on. The result,
+"code:<sha256>", is the `agent_source` of registered agents in every cell's config hash (docs/protocol.md).
 """
 
 from __future__ import annotations
 
 import ast
 import hashlib
-import importlib
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-__all__ = ["registered_source", "normalized_source"]
+__all__ = ["registered_source", "normalized_source", "agent_files"]
 
 _AGENTS = Path(__file__).resolve().parents[2] / "agents"
 _CORE = Path(__file__).resolve().parents[2] / "core"
@@ -45,7 +45,7 @@ def _files(root: Path, recursive: bool) -> list[Path]:
                   and "__pycache__" not in p.parts)
 
 
-@lru_cache(maxsize=64)
+@lru_cache(maxsize=256)
 def _digest(paths: tuple[str, ...]) -> str:
     h = hashlib.sha256()
     for name in paths:
@@ -55,61 +55,91 @@ def _digest(paths: tuple[str, ...]) -> str:
     return h.hexdigest()
 
 
-def _imported_packages(path: Path) -> set[Path]:
-    """The sub-packages of `uavbench.agents` (folders) that the file `path` imports from, relative or absolute."""
+def _module_file(parts: list[str]) -> Path | None:
+    """The file of the module `uavbench.agents.<parts>` (a package's __init__.py), None when there is none."""
+    base = _AGENTS.joinpath(*parts)
+    if base.with_suffix(".py").is_file():
+        return base.with_suffix(".py")
+    if (base / "__init__.py").is_file():
+        return base / "__init__.py"
+    return None
+
+
+def _agent_parts(dotted: str) -> list[str] | None:
+    """`uavbench.agents.x.y` -> ["x", "y"]; None for a module outside `uavbench.agents`."""
+    parts = dotted.split(".")
+    return parts[2:] if parts[:2] == ["uavbench", "agents"] else None
+
+
+def _package_parts(path: Path) -> list[str]:
+    """The dotted parts (below `uavbench.agents`) of the package that holds the file `path`."""
+    return list(path.parent.relative_to(_AGENTS).parts)
+
+
+@lru_cache(maxsize=1024)
+def _imports(path: Path) -> frozenset[Path]:
+    """The files of the `uavbench.agents` modules that `path` imports (relative or absolute, anywhere in it)."""
     try:
         tree = ast.parse(path.read_bytes())
     except (SyntaxError, OSError):
-        return set()
-    found = set()
+        return frozenset()
+    found: set[Path] = set()
     for node in ast.walk(tree):
-        names: list[str] = []
+        targets: list[list[str]] = []
         if isinstance(node, ast.ImportFrom):
             if node.level:
-                base = path.parent
-                for _ in range(node.level - 1):
-                    base = base.parent
-                target = base.joinpath(*(node.module or "").split(".")) if node.module else base
-                names = [str(target)]
-            elif node.module:
-                names = [str(_AGENTS.parent.parent.joinpath(*node.module.split(".")))]
+                package = _package_parts(path)
+                if node.level - 1 > len(package):
+                    continue  # above uavbench.agents: the core is hashed whole
+                base = package[:len(package) - (node.level - 1)] + (node.module.split(".") if node.module else [])
+            else:
+                parsed = _agent_parts(node.module or "")
+                if parsed is None:
+                    continue
+                base = parsed
+            targets.append(base)
+            targets.extend(base + [alias.name] for alias in node.names)  # `from pkg import module`
         elif isinstance(node, ast.Import):
-            names = [str(_AGENTS.parent.parent.joinpath(*a.name.split("."))) for a in node.names]
-        for name in names:
-            target = Path(name)
-            try:
-                rel = target.relative_to(_AGENTS)
-            except ValueError:
-                continue
-            if rel.parts and (_AGENTS / rel.parts[0]).is_dir():
-                found.add(_AGENTS / rel.parts[0])
-    return found
+            targets.extend(p for p in (_agent_parts(a.name) for a in node.names) if p is not None)
+        for parts in targets:
+            for depth in range(1, len(parts) + 1):  # importing a.b runs a/__init__.py first
+                file = _module_file(parts[:depth])
+                if file is not None:
+                    found.add(file)
+    return frozenset(found)
 
 
-def _own_files(file: Path) -> list[Path]:
-    """The factory's module or package, and every agent sub-package reached by its imports (transitively)."""
-    if file.name != "__init__.py":
-        return [file] if file.is_file() else []
+def agent_files(spec: Any) -> list[Path]:
+    """The files of `uavbench.agents` whose code an agent's spec reaches (see the module doc), sorted."""
+    roots: list[Path] = []
+    own = _AGENTS / "specs" / f"{spec.name}.toml"
+    if own.is_file():
+        roots.append(own)
+    for entry in (spec.module, *spec.code):
+        parts = _agent_parts(entry)
+        if parts is not None:
+            roots.extend(f for f in (_module_file(parts[:d]) for d in range(1, len(parts))) if f is not None)
+            file = _module_file(parts)
+            if file is not None and file.name == "__init__.py":
+                roots.extend(_files(file.parent, True))  # a declared package: all of it
+            elif file is not None:
+                roots.append(file)
+        elif (_AGENTS / entry).is_file():
+            roots.append(_AGENTS / entry)
     seen: set[Path] = set()
-    todo = [file.parent]
-    files: list[Path] = []
+    todo = list(roots)
     while todo:
-        package = todo.pop()
-        if package in seen:
+        path = todo.pop()
+        if path in seen:
             continue
-        seen.add(package)
-        for path in _files(package, True):
-            files.append(path)
-            todo.extend(_imported_packages(path) - seen)
-    return files
+        seen.add(path)
+        if path.suffix == ".py" and (path in roots or path.name != "__init__.py"):
+            todo.extend(_imports(path) - seen)  # a package __init__ reached on the way is hashed, not followed
+    return sorted(seen)
 
 
-def registered_source(factory: Any) -> str:
-    """"code:<sha256>" of the agent's own module (or package) and the agent packages it imports, the shared
-    agent modules and the core."""
-    module = importlib.import_module(getattr(factory, "__module__", "") or "uavbench.agents")
-    file = Path(getattr(module, "__file__", "") or "")
-    own = _own_files(file)
-    shared = _files(_AGENTS, False) + _files(_AGENTS / "configs", False) + _files(_CORE, False)
-    paths = tuple(sorted({str(p.resolve()) for p in own + shared}))
+def registered_source(spec: Any) -> str:
+    """"code:<sha256>" of what the agent's spec reaches (`agent_files`) and the core."""
+    files = agent_files(spec) + _files(_CORE, True)
+    paths = tuple(sorted({str(p.resolve()) for p in files}))
     return "code:" + _digest(paths)

@@ -193,10 +193,11 @@ class LocalHost(AgentHost):
         seed_everything(job.seed)
         for module in job.preload:
             importlib.import_module(module)
-        self._base = load_agent(job.load_ref).make(seed=job.seed, tier=job.tier)
+        factory = load_agent(job.load_ref)
+        self._base = factory.make(seed=job.seed, tier=job.tier)
         limit_threads(threads)
         seed_everything(job.seed)
-        self.privileged = bool(getattr(self._base, "privileged", False))
+        self.privileged = bool(factory.privileged)  # the spec's: what the leaderboards label it
         self.obs_mode = getattr(self._base, "obs_mode", "paper")
 
     def pretrain(self, task_id: str, budget: int, on_progress: Progress | None) -> Failure | None:

@@ -6,11 +6,12 @@ Four forms, tried in this order:
     "path/to/my_agent.py:MyAgent"   a class (or factory) in a Python file
     "my_package.agents:MyAgent"     a class (or factory) in an importable module
     "my-agent"                      an entry point named "my-agent" in the group "uavbench.agents"
-                                    (`[project.entry-points."uavbench.agents"]` in a pyproject)
+                                    (`[project.entry-points."uavbench.agents"]` in a pyproject): an
+                                    `AgentSpec` or a class
 
-The result, an `AgentFactory`, is called like the factory itself and checks that it returns a
-uavbench `Agent`; `make(seed=..., tier=...)` passes those keywords only to a factory whose
-signature names them (see docs/protocol.md, "Agents").
+The result, an `AgentFactory`, holds the agent's `AgentSpec` (a registered one, or what the class says
+about itself), which is all the harness reads; `make(seed=..., tier=...)` passes those keywords only
+to a class whose signature names them (see docs/protocol.md, "Agents").
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from ...agents.base import Agent
+from ...agents.spec import AgentSpec
 
 __all__ = ["AgentFactory", "DescribedAgent", "load_agent", "check_agent_refs", "ENTRY_POINT_GROUP"]
 
@@ -36,65 +38,71 @@ ENTRY_POINT_GROUP = "uavbench.agents"
 
 @dataclass(frozen=True)
 class AgentFactory:
-    """A resolved agent reference: the factory, what kind of reference it was, and its provenance."""
+    """A resolved agent reference: its spec (what the harness reads), what kind of reference it was, its provenance."""
 
     ref: str
     """The reference as given."""
     kind: str
     """"registered", "file", "module" or "entry_point"."""
-    factory: Callable[..., Agent]
+    spec: AgentSpec
+    """The agent's spec: a registered one, or the one its class says about itself (`AgentSpec.of_class`)."""
     source: str
     """What pins the code beyond the uavbench version: "sha256:<file>" of a file or module, the
     distribution and version of an entry point, or "code:<sha256>" of a registered agent's code
     (`code_hash.registered_source`)."""
     load_ref: str
     """A reference that loads the same factory in another process (absolute path for files)."""
+    display_name: str = ""
+    """The name of an unregistered class on the leaderboards (its own `name`, else its `__name__`)."""
+
+    @property
+    def factory(self) -> Callable[..., Agent]:
+        """The class (or factory) the spec names, imported now."""
+        return self.spec.load()
 
     @property
     def name(self) -> str:
-        """Display name: the registered name, else the `name` the class itself sets, else its `__name__`.
-
-        An inherited `name` is not used: a subclass of a reference must not appear under its name.
-        """
-        if self.kind == "registered":
-            return self.ref
-        own = vars(self.factory).get("name", "") if inspect.isclass(self.factory) else ""
-        return own if isinstance(own, str) and own else getattr(self.factory, "__name__", self.ref)
+        """Display name: the registered name, else the `name` the class itself sets, else its `__name__`."""
+        return self.ref if self.kind == "registered" else (self.display_name or self.spec.name)
 
     @property
     def privileged(self) -> bool | None:
-        """The factory class's `privileged` flag, None when the factory is not a class."""
-        value = getattr(self.factory, "privileged", None) if inspect.isclass(self.factory) else None
-        return None if value is None else bool(value)
+        """The spec's `privileged` flag."""
+        return self.spec.privileged
 
     @property
     def max_uavs(self) -> int | None:
-        """The most UAVs the factory's agents fly (its `max_uavs`), None for any K or when it does not say."""
-        value = getattr(self.factory, "max_uavs", None)
-        return int(value) if isinstance(value, int) and not isinstance(value, bool) else None
+        """The most UAVs the agent flies (the spec's `max_uavs`), None for any K."""
+        return self.spec.max_uavs
 
     @property
     def training_note(self) -> str:
-        """The factory's (class or function) `training_note`, "" when it has none."""
-        note = getattr(self.factory, "training_note", "")
-        return note if isinstance(note, str) else ""
+        """The spec's `training_note`, "" when it has none."""
+        return self.spec.training_note
 
     def __call__(self, **config: Any) -> Agent:
-        agent = self.factory(**config)
-        if not isinstance(agent, Agent):
-            raise TypeError(f"agent {self.ref!r} built a {type(agent).__name__}, not a uavbench Agent")
-        return agent
+        return self.spec.make(**config)
 
     def make(self, **harness_kwargs: Any) -> Agent:
-        """Build the agent, passing those of `harness_kwargs` (seed, tier) its factory names."""
-        try:
-            params = inspect.signature(self.factory).parameters
-        except (TypeError, ValueError):
-            params = {}
-        accepted = {k: v for k, v in harness_kwargs.items()
-                    if k in params and params[k].kind in (inspect.Parameter.KEYWORD_ONLY,
-                                                          inspect.Parameter.POSITIONAL_OR_KEYWORD)}
-        return self(**accepted)
+        """Build the agent, passing those of `harness_kwargs` (seed, tier) its class names."""
+        return self.spec.make_for_harness(**harness_kwargs)
+
+
+def _own_name(factory: Any) -> str:
+    """The `name` a class sets itself (an inherited one is not used: a subclass of a reference must not appear
+    under its name), else its `__name__`."""
+    own = vars(factory).get("name", "") if inspect.isclass(factory) else ""
+    return own if isinstance(own, str) and own else getattr(factory, "__name__", "agent")
+
+
+def _resolved(ref: str, kind: str, found: Any, source: str, load_ref: str, where: str) -> AgentFactory:
+    """The factory of an object a reference resolved to: an `AgentSpec` as it is, a class by what it says of itself."""
+    if isinstance(found, AgentSpec):
+        return AgentFactory(ref, kind, found, source, load_ref, found.name)
+    if not callable(found):
+        raise ValueError(f"{where} is a {type(found).__name__}, not a class, factory or AgentSpec")
+    name = _own_name(found)
+    return AgentFactory(ref, kind, AgentSpec.of_class(found, name=name), source, load_ref, name)
 
 
 def _elsewhere(**_: Any) -> Agent:
@@ -119,7 +127,8 @@ class DescribedAgent(AgentFactory):
     @classmethod
     def of(cls, ref: str, kind: str, source: str, load_ref: str, name: str, privileged: bool) -> "DescribedAgent":
         """A description of `ref` (its factory refuses to build here)."""
-        return cls(ref, kind, _elsewhere, source, load_ref, name, bool(privileged))
+        spec = AgentSpec(name="described", path=f"{__name__}:_elsewhere", max_uavs=None, privileged=bool(privileged))
+        return cls(ref, kind, spec, source, load_ref, "", name, bool(privileged))
 
 
 def _sha256_file(path: Path) -> str:
@@ -135,8 +144,8 @@ def _attr(obj: Any, dotted: str, where: str) -> Any:
             close = difflib.get_close_matches(part, names, n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise ValueError(f"{where} has no attribute {part!r}{hint}") from None
-    if not callable(obj):
-        raise ValueError(f"{where}:{dotted} is a {type(obj).__name__}, not a class or factory")
+    if not callable(obj) and not isinstance(obj, AgentSpec):
+        raise ValueError(f"{where}:{dotted} is a {type(obj).__name__}, not a class, factory or AgentSpec")
     return obj
 
 
@@ -158,7 +167,7 @@ def _from_file(ref: str, path_text: str, attr: str) -> AgentFactory:
         except BaseException:
             del sys.modules[module_name]
             raise
-    return AgentFactory(ref, "file", _attr(module, attr, path_text), digest, f"{path}:{attr}")
+    return _resolved(ref, "file", _attr(module, attr, path_text), digest, f"{path}:{attr}", path_text)
 
 
 def _from_module(ref: str, module_name: str, attr: str) -> AgentFactory:
@@ -170,7 +179,7 @@ def _from_module(ref: str, module_name: str, attr: str) -> AgentFactory:
         raise
     file = getattr(module, "__file__", None)
     source = _sha256_file(Path(file)) if file and Path(file).is_file() else ""
-    return AgentFactory(ref, "module", _attr(module, attr, module_name), source, ref)
+    return _resolved(ref, "module", _attr(module, attr, module_name), source, ref, module_name)
 
 
 def _entry_points() -> list[metadata.EntryPoint]:
@@ -197,17 +206,14 @@ def load_agent(ref: str) -> AgentFactory:
     if ref in list_agents():
         from .code_hash import registered_source
 
-        factory = agent_spec(ref).factory
-        return AgentFactory(ref, "registered", factory, registered_source(factory), ref)
+        spec = agent_spec(ref)
+        return AgentFactory(ref, "registered", spec, registered_source(spec), ref)
     points = _entry_points()
     for ep in points:
         if ep.name == ref:
             dist = getattr(ep, "dist", None)
             source = f"{dist.metadata['Name']}=={dist.version}" if dist is not None else ep.value
-            factory = ep.load()
-            if not callable(factory):
-                raise ValueError(f"entry point {ref!r} ({ep.value}) is not a class or factory")
-            return AgentFactory(ref, "entry_point", factory, source, ref)
+            return _resolved(ref, "entry_point", ep.load(), source, ref, f"entry point {ref!r} ({ep.value})")
     known = list_agents() + sorted({ep.name for ep in points})
     close = difflib.get_close_matches(ref, known, n=3)
     hint = f"; did you mean {' or '.join(map(repr, close))}?" if close else ""

@@ -93,11 +93,14 @@ def not_applicable(agent_name: str, max_uavs: int | None, task_id: str) -> str:
 
 
 def preload_modules(factory: AgentFactory | None) -> tuple[str, ...]:
-    """The module that defines a registered agent's factory, so a fresh process registers it too."""
+    """The module of a registered third-party agent's class, so a fresh process can register it too (the
+    built-in specs are registered by importing `uavbench.agents`)."""
     if factory is None or factory.kind != "registered" or isinstance(factory, DescribedAgent):
         return ()  # a described agent is loaded by its own process, which imports what it needs
-    module = getattr(factory.factory, "__module__", None)
-    return (module,) if module and module != "__main__" and importlib.util.find_spec(module) else ()
+    module = factory.spec.module
+    if module.startswith("uavbench.") or module == "__main__":
+        return ()
+    return (module,) if importlib.util.find_spec(module) else ()
 
 
 def with_baselines(db: Store, job: Job, tier: Tier, ui: Any) -> Job:
