@@ -18,7 +18,7 @@ from torch.func import hessian, jacrev, vmap  # noqa: E402
 
 from uavbench.agents.mldrl.agent import MLDRLAgent  # noqa: E402
 from uavbench.agents.mldrl.checkpoint import CheckpointError  # noqa: E402
-from uavbench.agents.mldrl.config import TIER_PRESETS, MLDRLConfig  # noqa: E402
+from uavbench.agents.mldrl.config import MLDRLConfig  # noqa: E402
 from uavbench.agents.mldrl.meta import (  # noqa: E402
     MetaProblem, adapt_tasks, conjugate_gradient, flatten, inner_loss, inner_path, kl_one, surrogate_one,
     trpo_meta_step, unflatten,
@@ -423,8 +423,14 @@ def test_a_pickle_in_the_weights_file_is_refused_without_running_it(trained, tmp
 
 def test_config_presets_validation_and_registry():
     assert MLDRLConfig().I == 20 and MLDRLConfig().W == 20 and MLDRLConfig().max_kl == 0.01
-    for tier in TIER_PRESETS:
+    from uavbench.agents.registry import agent_spec
+
+    assert agent_spec("mldrl").tiers == ("paper", "quick", "smoke", "standard")
+    for tier in agent_spec("mldrl").tiers:
         MLDRLConfig.for_tier(tier)
+    assert MLDRLConfig.for_tier("paper").M == 100 and MLDRLConfig.for_tier(None) == MLDRLConfig()
+    with pytest.raises(ValueError, match="unknown tier 'huge' for agent 'mldrl'; its tiers are paper, quick"):
+        MLDRLConfig.for_tier("huge")
     with pytest.raises(ValueError, match="fvp_subsample"):
         MLDRLConfig(fvp_subsample=0.0)
     with pytest.raises(TypeError, match="unknown MLDRL hyperparameter"):
@@ -434,10 +440,7 @@ def test_config_presets_validation_and_registry():
     assert "mldrl" in list_agents()
     agent = make_agent("mldrl", tier="quick", seed=3)
     assert isinstance(agent, MLDRLAgent) and agent.config.I == 4 and agent.config.seed == 3
-    from uavbench.agents.registry import agent_spec
-    import inspect
-
-    names = inspect.signature(agent_spec("mldrl").factory).parameters  # the harness passes seed, tier by name
+    names, _ = agent_spec("mldrl").accepted_keywords()  # the harness passes seed, tier by name
     assert {"seed", "tier"} <= set(names)
     with pytest.raises(RuntimeError, match="no policy"):
         agent.act(np.zeros((1, 841), dtype=np.float32))

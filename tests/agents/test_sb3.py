@@ -20,11 +20,10 @@ pytest.importorskip("stable_baselines3")
 torch.set_num_threads(1)
 
 import uavbench  # noqa: E402
-import uavbench.agents.sb3  # noqa: E402,F401  (registers the agents)
 from uavbench import SystemParams, make_task  # noqa: E402
-from uavbench.agents import evaluate, list_agents, make_agent  # noqa: E402
+from uavbench.agents import agent_spec, evaluate, list_agents, make_agent  # noqa: E402
 from uavbench.agents.saved import load_saved_agent  # noqa: E402
-from uavbench.agents.sb3 import AGENTS, CheckpointError, SB3Agent, SharedPPOAgent  # noqa: E402
+from uavbench.agents.sb3 import CheckpointError, SB3Agent, SharedPPOAgent  # noqa: E402
 from uavbench.agents.sb3.budget import curve_steps, fit_rollout  # noqa: E402
 from uavbench.agents.sb3.config import CONFIG_DIR, load_config, read_config_file  # noqa: E402
 from uavbench.agents.sb3.fleet import DropReadyFlag, ReadyMaskedPolicy  # noqa: E402
@@ -160,7 +159,7 @@ def test_budget_helpers():
 def test_smoke_end_to_end(trained, name):
     run = trained[name]
     agent, summary, curve = run["agent"], run["summary"], run["curve"]
-    transfer = AGENTS[name][1]
+    transfer = agent_spec(name).fixed["transfer"]
     if transfer:
         assert 0.95 * PRETRAIN <= summary["steps"] <= PRETRAIN
         assert run["pre_spy"] == summary["steps"] == agent.history["pretrain_steps"]
@@ -284,13 +283,13 @@ def test_save_load_same_actions(trained, tmp_path, name):
     obs = _obs_batch(SINGLE, n=16)
     path = agent.save(tmp_path / name)
     meta = json.loads((path / "agent.json").read_text())
-    assert meta["algo"] == AGENTS[name][0] and meta["versions"]["stable_baselines3"]
+    assert meta["algo"] == agent_spec(name).fixed["algo"] and meta["versions"]["stable_baselines3"]
     loaded = SB3Agent.from_checkpoint(path)
     assert np.array_equal(loaded.act(obs), agent.act(obs))
     fresh = make_agent(name, tier="smoke").load(path)
     assert np.array_equal(fresh.act(obs), agent.act(obs))
     assert loaded.history == agent.history and len(loaded.curve) == 3
-    if AGENTS[name][1]:  # the pre-trained weights travel too: the loaded agent can adapt again
+    if agent_spec(name).fixed["transfer"]:  # the pre-trained weights travel too: the loaded agent can adapt again
         again = loaded.adapt(make_task(SINGLE, "test", 0), budget_steps=8)
         assert again[0].eval_J == trained[name]["curve"][0].eval_J
 

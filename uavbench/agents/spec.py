@@ -69,7 +69,7 @@ class AgentSpec:
     fixed: Mapping[str, Any] = field(default_factory=dict)
     """Keyword arguments its class always gets (e.g. `algo="ppo"` of an SB3 baseline); a caller may not change them."""
     presets: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
-    """Tier name -> the keyword arguments its class applies at that tier (`preset`); empty: tier-free."""
+    """Tier name -> the keyword arguments of its class at that tier (`preset`, `make`); empty: tier-free."""
     code: tuple[str, ...] = ()
     """The modules (or files under uavbench/agents) its code fingerprint covers besides `path`'s module and
     what they import (`uavbench.bench.protocol.code_hash`)."""
@@ -152,14 +152,22 @@ class AgentSpec:
         return names, any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
 
     def make(self, **config: Any) -> Agent:
-        """A new agent: the class called with `fixed` and `config` (a `tier` is checked against `tiers`)."""
+        """A new agent: the class called with `fixed`, the preset of `tier` and `config`.
+
+        A `tier` is checked against `tiers` (for every agent alike). A class that takes no `tier` gets its
+        preset's keywords from here; one that does (the built-in learners) applies its preset itself, so
+        that building it directly, `NativeAgent(tier="quick")`, gives the same agent.
+        """
+        names, any_keyword = self.accepted_keywords()
         if "tier" in config:
-            self.preset(config["tier"])  # an unknown tier fails here, for every agent alike
+            preset = self.preset(config["tier"])  # an unknown tier fails here
+            if "tier" not in names:
+                config.pop("tier")
+                config = {**preset, **config}
         clash = sorted(set(config) & set(self.fixed))
         if clash:
             raise TypeError(f"agent {self.name!r} fixes {', '.join(clash)} (its spec: "
                             f"{', '.join(f'{k}={self.fixed[k]!r}' for k in clash)})")
-        names, any_keyword = self.accepted_keywords()
         unknown = [] if any_keyword else [k for k in config if k not in names]
         if unknown:
             parts = []
@@ -175,9 +183,11 @@ class AgentSpec:
         return agent
 
     def make_for_harness(self, **harness_kwargs: Any) -> Agent:
-        """Build the agent, passing those of `harness_kwargs` (seed, tier) its class names."""
+        """Build the agent, passing those of `harness_kwargs` (seed, tier) its class names (the tier also
+        when the spec has presets)."""
         names, _ = self.accepted_keywords()
-        return self.make(**{k: v for k, v in harness_kwargs.items() if k in names})
+        return self.make(**{k: v for k, v in harness_kwargs.items()
+                            if k in names or (k == "tier" and self.presets)})
 
     # ------------------------------------------------------------------ other sources
     @classmethod
