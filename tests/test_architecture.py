@@ -133,6 +133,19 @@ def test_no_class_patched_at_run_time():
                     pytest.fail(f"{module}:{node.lineno} assigns {t.value.id}.{t.attr}")
 
 
+def test_no_metadata_assigned_onto_functions():
+    """No assignment to an attribute of a function (e.g. `make.max_uavs = 1`): what the harness knows of an
+    agent is its `AgentSpec`, and a class states its own attributes in its body."""
+    for module, path in MODULES.items():
+        tree = ast.parse(path.read_text())
+        functions = {n.name for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))}
+        for node in ast.walk(tree):
+            targets = node.targets if isinstance(node, ast.Assign) else [getattr(node, "target", None)]
+            for t in targets:
+                if isinstance(t, ast.Attribute) and isinstance(t.value, ast.Name) and t.value.id in functions:
+                    pytest.fail(f"{module}:{node.lineno} assigns {t.value.id}.{t.attr} onto a function")
+
+
 def test_no_file_over_500_lines():
     long = {str(p.relative_to(PACKAGE)) for p in PACKAGE.rglob("*.py") if len(p.read_text().splitlines()) > 500}
     assert not long

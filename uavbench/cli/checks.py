@@ -40,20 +40,28 @@ class OneLineParser(argparse.ArgumentParser):
         sys.exit(2)
 
 
-def _number(kind: type, what: str, ok: Callable[[Any], bool]) -> Callable[[str], Any]:
-    def parse(text: str) -> Any:
+class _Number:
+    """An argparse `type` that parses a number of `kind` and checks it with `ok`; its `__name__` is `what`
+    (argparse names the type in some messages)."""
+
+    def __init__(self, kind: type, what: str, ok: Callable[[Any], bool]) -> None:
+        self.kind, self.what, self.ok = kind, what, ok
+        self.__name__ = what
+
+    def __call__(self, text: str) -> Any:
         try:
-            value = kind(text)
+            value = self.kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}") from None
-        if kind is float and value != value:  # NaN
-            raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}")
-        if not ok(value):
-            raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}")
+            raise argparse.ArgumentTypeError(f"must be {self.what}, got {text!r}") from None
+        if self.kind is float and value != value:  # NaN
+            raise argparse.ArgumentTypeError(f"must be {self.what}, got {text!r}")
+        if not self.ok(value):
+            raise argparse.ArgumentTypeError(f"must be {self.what}, got {text!r}")
         return value
 
-    parse.__name__ = what  # argparse names the type in some messages
-    return parse
+
+def _number(kind: type, what: str, ok: Callable[[Any], bool]) -> Callable[[str], Any]:
+    return _Number(kind, what, ok)
 
 
 SEED = _number(int, "an integer >= 0 (a seed)", lambda v: v >= 0)
