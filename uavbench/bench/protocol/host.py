@@ -28,7 +28,7 @@ from .loading import load_agent
 if TYPE_CHECKING:
     from .job import Job
 
-__all__ = ["AgentHost", "LocalHost", "TrainTasks", "Failure", "Progress", "one_line", "tb_tail", "safe_message", "type_name"]
+__all__ = ["AgentHost", "HostLost", "LocalHost", "TrainTasks", "Failure", "Progress", "one_line", "tb_tail", "safe_message", "type_name"]
 
 #: How a phase of the agent's own code ended badly: (status, reason, traceback or None).
 Failure = tuple[str, str, Optional[str]]
@@ -121,6 +121,15 @@ class TrainTasks(Sequence):
 
     def __repr__(self) -> str:
         return f"TrainTasks({self.task_id!r}, n={self._n})"
+
+
+class HostLost(Exception):
+    """The process that hosts the agent is gone (it died, passed its deadline or broke the channel).
+
+    Not something the agent's code raised: `run_job` lets it through (its handlers of the agent's
+    exceptions re-raise it first) to the executor, which records the cell and restarts the job's
+    other cells (`submission.remote.AgentProcessLost` is the one the sandbox raises).
+    """
 
 
 class AgentHost(ABC):

@@ -15,7 +15,7 @@ from typing import Any, Callable, Iterator
 from ...agents.evaluate import EvalResult
 from ..results.records import eval_seed
 from .budget import BudgetExceeded
-from .host import AgentHost, LocalHost, one_line, tb_tail
+from .host import AgentHost, HostLost, LocalHost, one_line, tb_tail
 from .job import Cell, Job, cell_record
 from .scores import chunk_bounds, episode_rows, score
 from .tiers import Tier, get_tier
@@ -35,7 +35,7 @@ def run_job(job: Job, *, on_progress: Callable[[str, int, int], None] | None = N
     The evaluations, scores and records are made here whatever the host. Never raises for what
     the agent does: every exception of the agent's code becomes a failed (or, for
     `BudgetExceeded`, a violation) record; only a host that loses its process raises
-    (`remote.AgentProcessLost`, a BaseException). `on_progress(phase, used, limit)` reports env
+    (`HostLost`, e.g. `remote.AgentProcessLost`). `on_progress(phase, used, limit)` reports env
     steps. A "phase" event with `deadline=True` starts a new timeout period.
     """
     tier = get_tier(job.tier)
@@ -45,6 +45,8 @@ def run_job(job: Job, *, on_progress: Callable[[str, int, int], None] | None = N
     yield phase_event("build", deadline=True)
     try:
         host.build(job, threads)
+    except HostLost:
+        raise
     except (Exception, SystemExit) as exc:
         tb = tb_tail(exc)
         for cell in cells:
@@ -72,6 +74,8 @@ def run_job(job: Job, *, on_progress: Callable[[str, int, int], None] | None = N
         yield phase_event("adapt", cell.index, deadline=True)
         try:
             host.fork(last=k == len(cells) - 1)
+        except HostLost:
+            raise
         except (Exception, SystemExit) as exc:
             yield {"type": "record", "record": cell_record(
                 job, cell, "failed", f"copy: the pre-trained agent cannot be deep-copied: {one_line(exc)}",
@@ -137,6 +141,8 @@ def _run_cell(job: Job, cell: Cell, host: AgentHost, tier: Tier, privileged: boo
     except BudgetExceeded as exc:
         yield done("violation", f"{stage}: {exc}")
         return
+    except HostLost:
+        raise
     except (Exception, SystemExit) as exc:
         yield done("failed", f"{stage}: {one_line(exc)}", tb_tail(exc))
         return

@@ -22,7 +22,7 @@ from ...agents.base import Agent, AgentContext
 from ...agents.evaluate import EvalResult, evaluate
 from ..protocol.budget import BudgetExceeded
 from .channel import Channel, ChannelClosed, ChannelError, ChannelTimeout, Opaque
-from ..protocol.host import AgentHost, Failure, Progress
+from ..protocol.host import AgentHost, Failure, HostLost, Progress
 from .sandbox import SandboxedProcess, memory_reason
 
 if TYPE_CHECKING:
@@ -35,11 +35,11 @@ MAX_REPLY_BYTES = 16 * 1024 * 1024
 _KINDS = ("registered", "file", "module", "entry_point")
 
 
-class AgentProcessLost(BaseException):
+class AgentProcessLost(HostLost):
     """The agent's process died, passed its deadline or broke the channel; it has been killed.
 
-    A BaseException, so that it passes the protocol's handlers of the agent's exceptions and
-    reaches the executor, which records the cell and restarts the job's other cells.
+    A `HostLost`: the protocol's handlers of the agent's exceptions let it through to the executor
+    (`SplitExecutor`), which records the cell and restarts the job's other cells.
     """
 
     def __init__(self, reason: str, *, status: str = "error", wall: bool = False) -> None:

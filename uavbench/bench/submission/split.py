@@ -95,11 +95,7 @@ class SplitExecutor(Executor):
                         host.check_memory()
                     self._event(tr, event, store, ui, write=True)
                     host.phase_deadline = tr.deadline
-            except Exception as exc:  # a fault of the harness's own (never the agent's): file it, go on
-                from ..protocol.host import one_line
-
-                self._fail(tr, f"harness error: {one_line(exc)}", store, ui)
-            except AgentProcessLost as lost:
+            except AgentProcessLost as lost:  # before the harness's own faults: it is an Exception too
                 self.losses.append(lost)
                 if lost.wall:  # the sandbox's time is up: nothing more runs
                     self.broken = lost.reason
@@ -108,6 +104,10 @@ class SplitExecutor(Executor):
                 rest = self._lost(tr, lost.reason, store, ui)
                 if rest is not None:
                     queue.appendleft(rest)
+            except Exception as exc:  # a fault of the harness's own (never the agent's): file it, go on
+                from ..protocol.host import one_line
+
+                self._fail(tr, f"harness error: {one_line(exc)}", store, ui)
             finally:
                 if host is not None:
                     host.close()
