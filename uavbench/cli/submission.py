@@ -20,14 +20,17 @@ def signing_key(args: argparse.Namespace) -> bytes | None:
 
 
 def _submit(args: argparse.Namespace) -> int:
-    from ..bench.submission.runs import limits_for
+    from ..bench.submission.request import SubmitRequest, limits_for
     from ..bench.submission.submit import submit
 
-    sub = submit(args.agent, args.name, tier=args.tier, tasks=args.tasks, seeds=args.seeds, indices=args.indices,
-                 out_dir=args.out, store=args.store, limits=limits_for(args.tier, memory_mb=args.memory_mb, timeout_s=args.timeout,
-                                     cpu_s=args.cpu_s, disk_mb=args.disk_mb), run_timeout_s=args.run_timeout,
-                 executor=args.executor, force=args.force, render=not args.no_render, keep_run_dir=args.keep_run,
-                 sandbox=args.sandbox, ledger=args.ledger, key=signing_key(args))
+    request = SubmitRequest(
+        args.agent, args.name, tier=args.tier, tasks=tuple(args.tasks or ()), seeds=args.seeds, indices=args.indices,
+        out_dir=args.out, store=args.store, run_timeout_s=args.run_timeout, force=args.force,
+        render=not args.no_render, keep_run_dir=args.keep_run, sandbox=args.sandbox, ledger=args.ledger,
+        key=signing_key(args),
+        limits=limits_for(args.tier, memory_mb=args.memory_mb, timeout_s=args.timeout, cpu_s=args.cpu_s,
+                          disk_mb=args.disk_mb))
+    sub = submit(request)
     if sub.status != "accepted":
         print(f"REJECTED {sub.name}: {sub.reason}")
         return 2
@@ -64,6 +67,16 @@ def _submit(args: argparse.Namespace) -> int:
     return 1 if sub.failures else 0
 
 
+class _NoExecutor(argparse.Action):
+    """`--executor` is not an option of submit: a clear error instead of one that is recorded and ignored."""
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any,
+                 option_string: str | None = None) -> None:
+        parser.error("--executor is not an option of submit: every job's agent runs in a sandboxed process of its "
+                     "own, with the per-phase timeout (--run-timeout) kept by the harness (docs/submit.md); "
+                     "`uavbench run --executor` chooses where reference agents run")
+
+
 def add_submit_command(subparsers: Any) -> None:
     """`uavbench submit AGENT --name NAME`."""
     p = subparsers.add_parser(
@@ -93,8 +106,7 @@ def add_submit_command(subparsers: Any) -> None:
     p.add_argument("--cpu-s", type=POSITIVE_INT, default=None, help="CPU-time limit, s (default: twice --timeout)")
     p.add_argument("--run-timeout", type=POSITIVE_FLOAT, default=None,
                    help="seconds one phase of the agent may take (default: --timeout)")
-    p.add_argument("--executor", choices=("local", "inline"), default="local",
-                   help="recorded only: every job's agent runs in a sandboxed process of its own")
+    p.add_argument("--executor", action=_NoExecutor, nargs="?", help=argparse.SUPPRESS)
     p.add_argument("--force", action="store_true", help="replace a submission of the same name")
     p.add_argument("--no-render", action="store_true", help="do not re-render the leaderboard")
     p.add_argument("--keep-run", action="store_true",

@@ -29,7 +29,7 @@ from uavbench.bench.execution.run import run_protocol
 from uavbench.bench.submission.sandbox import Limits
 from uavbench.bench.results.store import Store
 from uavbench.bench.results.integrity import results_sha256
-from uavbench.bench.submission.runs import tier_limits
+from uavbench.bench.submission.request import tier_limits
 from uavbench.bench.submission.submit import submit
 from uavbench.bench.submission.verify import verify
 

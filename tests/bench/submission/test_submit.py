@@ -177,10 +177,9 @@ def test_bad_submissions(kind, reference, tmp_path):
     (other / "metadata.json").write_text('{"status": "accepted", "results": []}')
     outside = out / "pwned.txt"
     agent = _bad_agent(tmp_path, kind, outside)
-    # the hang needs the local executor's per-phase timeout; the others run inline in the sandbox (faster)
+    # the hang needs a per-phase timeout shorter than the sandbox's wall clock
     sub = submit(f"{agent}:Bad", f"bad-{kind}", tier="smoke", tasks=[TASK], out_dir=out, store=store,
-                 limits=Limits(memory_mb=2048, timeout_s=120), run_timeout_s=10 if kind == "hang" else 60,
-                 executor="local" if kind == "hang" else "inline")
+                 limits=Limits(memory_mb=2048, timeout_s=120), run_timeout_s=10 if kind == "hang" else 60)
     assert _store_state(store) == before
     assert (other / "metadata.json").read_text() == '{"status": "accepted", "results": []}'
     folder = out / "submissions" / f"bad-{kind}"
@@ -210,12 +209,12 @@ def test_bad_submissions(kind, reference, tmp_path):
 
 
 def test_a_hang_past_the_sandbox_wall_clock(reference, tmp_path):
-    """With the inline executor there is no per-phase timeout: the sandbox's own wall clock kills
-    the whole process, and the unfinished runs are recorded failed with that reason."""
+    """With the per-phase timeout as long as the sandbox's wall clock (the default), the sandbox's own wall
+    clock kills the whole process, and the unfinished runs are recorded failed with that reason."""
     _, store = reference
     agent = _bad_agent(tmp_path, "hang", tmp_path / "unused")
     sub = submit(f"{agent}:Bad", "hangs", tier="smoke", tasks=[TASK], out_dir=tmp_path / "lb", store=store,
-                 limits=Limits(memory_mb=2048, timeout_s=6), executor="inline", render=False)
+                 limits=Limits(memory_mb=2048, timeout_s=6), render=False)
     assert sub.status == "accepted" and sub.sandbox.status == "timeout"
     (rec,) = sub.records
     assert rec["status"] == "failed" and "sandbox: wall-clock limit of 6 s exceeded" in rec["reason"]

@@ -2,7 +2,8 @@
 
     >>> from uavbench.bench.submission.submit import submit
     >>> from uavbench.bench.submission.verify import verify
-    >>> sub = submit("examples/nearest_stale_agent.py:NearestStaleAgent", name="nearest-stale", tier="smoke")
+    >>> sub = submit("examples/nearest_stale_agent.py:NearestStaleAgent", "nearest-stale", tier="smoke")
+    >>> # the same: submit(SubmitRequest("examples/...:NearestStaleAgent", "nearest-stale", tier="smoke"))
     >>> sub.status, sub.folder                  # "accepted", leaderboards/submissions/nearest-stale
     >>> verify(sub.folder).ok                   # True: the scores are reproduced, the hash matches
 
@@ -40,7 +41,6 @@ leaderboard. The reference results store is only ever read.
 from __future__ import annotations
 
 import json
-import re
 import shutil
 import tempfile
 from dataclasses import dataclass, field
@@ -49,20 +49,15 @@ from typing import Any, Mapping, Sequence
 
 from ..results.integrity import Ledger, ledger_beside, load_key, results_sha256, sign
 from .logcap import LOG_CAP_BYTES, read_capped
-from .runs import run_sandboxed, tier_limits
-from .sandbox import Limits, SandboxResult, harness_dir
+from .request import DEFAULT_TASKS, SubmitRequest
+from .sandbox import SandboxResult, harness_dir
 from .sources import copy_regular_files, entry_point_file, module_file, sha256_file, split_file_ref
+from .split import run_split
 
-__all__ = ["Submission", "submit", "DEFAULT_TASKS", "SUBMISSION_FORMAT", "BUDGET_NOTE", "KEEP_RUN_CAP_BYTES"]
+__all__ = ["Submission", "SubmitRequest", "submit", "DEFAULT_TASKS", "SUBMISSION_FORMAT", "BUDGET_NOTE",
+           "KEEP_RUN_CAP_BYTES"]
 
 SUBMISSION_FORMAT = 1
-
-
-#: The task a submission is scored on when none is given.
-DEFAULT_TASKS: tuple[str, ...] = ("uavbench/paper-v0",)
-
-
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,63}$")
 
 
 #: What the leaderboard and metadata.json say of a submission's training budget.
@@ -113,65 +108,27 @@ def _summary(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
                          f"{r.get('reason')}" for r in records if r.get("status") != "ok"]}
 
 
-def submit(
-    agent_ref: str,
-    name: str,
-    *,
-    tier: str = "quick",
-    tasks: Sequence[str] | None = None,
-    seeds: Sequence[int] | None = None,
-    indices: Sequence[int] | None = None,
-    out_dir: str | Path = "leaderboards",
-    store: Any = None,
-    limits: Limits | None = None,
-    run_timeout_s: float | None = None,
-    executor: str = "local",
-    force: bool = False,
-    render: bool = True,
-    keep_run_dir: bool = False,
-    sandbox: str = "auto",
-    ledger: str | Path | None = None,
-    key: bytes | None = None,
-) -> Submission:
-    """Run `agent_ref` on `tasks` under `tier` in the sandbox and file it as submission `name`.
+def submit(request: SubmitRequest | str, name: str | None = None, **options: Any) -> Submission:
+    """Run the agent of `request` on its tasks under its tier in the sandbox and file it as a submission.
 
-    `agent_ref`: 'path/to/file.py:Class', 'package.module:Class' or an entry point name.
-    `store`: the reference results (a store, its path, or a leaderboard folder) the leaderboard
-    is re-rendered from; it is only read (default: `runs/results.sqlite` if it exists, else the
-    records already in `out_dir`). `limits`: the sandbox's memory, CPU and wall-clock limits
-    (default: the tier's, `tier_limits`); `run_timeout_s` is the harness's per-phase timeout inside
-    it (default: the wall clock). `sandbox`: "auto" (bwrap where it works, else Landlock, saying
-    so in the metadata), "bwrap" or "landlock". The records are kept in the ledger `ledger`
-    (default: `submissions.sqlite` beside the store) and, with `key` (default: `load_key()`),
-    signed. A name already filed is an error unless `force`.
+    `request` is a `SubmitRequest`, or its `agent_ref` with `name` and the request's other fields as
+    keywords (`submit(ref, "my-agent", tier="smoke")`). The reference store is only read; the records
+    are kept in the ledger and, with a key, signed. A name already filed is an error unless `force`.
     """
-    from ...tasks import task_spec
-    from ..protocol.tiers import get_tier
-
-    if not isinstance(name, str) or not _NAME.match(name):
-        raise ValueError(f"submission name must be 1-64 letters, digits, '.', '_' or '-' (not first), got {name!r}")
-    tier_obj = get_tier(tier)
-    tasks = list(tasks) if tasks else list(DEFAULT_TASKS)
-    for task_id in tasks:
-        task_spec(task_id)  # unknown ids: a ValueError with close matches
-    from .sandbox import choose_sandbox
-
-    choose_sandbox(sandbox)  # "bwrap" where it cannot run: refused before anything is made
-    if isinstance(store, (str, Path)) and not Path(store).exists():
-        raise ValueError(f"no results store, JSON file or leaderboard folder at {store} (--store is only read)")
-    limits = limits or tier_limits(tier_obj.name)
-    run_timeout_s = float(run_timeout_s if run_timeout_s is not None else limits.timeout_s)
-    out = Path(out_dir)
+    if not isinstance(request, SubmitRequest):
+        request = SubmitRequest(request, name, **options)  # type: ignore[arg-type]
+    elif name is not None or options:
+        raise TypeError("give a SubmitRequest or an agent reference with its options, not both")
+    request = request.checked()
     from ..report.sources import SUBMISSIONS_DIR
 
-    folder = out / SUBMISSIONS_DIR / name
-    if (folder / "metadata.json").exists() and not force:
-        raise ValueError(f"submission {name!r} already exists at {folder}; choose another name or pass force=True")
-    staging = Path(tempfile.mkdtemp(prefix=f".{name}-", dir=_mkdir(out / SUBMISSIONS_DIR)))
+    folder = request.out_dir / SUBMISSIONS_DIR / request.name
+    if (folder / "metadata.json").exists() and not request.force:
+        raise ValueError(f"submission {request.name!r} already exists at {folder}; choose another name or pass "
+                         "force=True")
+    staging = Path(tempfile.mkdtemp(prefix=f".{request.name}-", dir=_mkdir(request.out_dir / SUBMISSIONS_DIR)))
     try:
-        return _submit(agent_ref, name, tier_obj, tasks, seeds, indices, out, folder, staging, store, limits,
-                       run_timeout_s, executor, render, keep_run_dir, sandbox, ledger,
-                       key if key is not None else load_key())
+        return _file(request, folder, staging)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
 
@@ -222,14 +179,18 @@ def _watch_list(out: Path, store: Any, agent_info: Mapping[str, Any]) -> list[Pa
     return watch
 
 
-def _submit(agent_ref: str, name: str, tier_obj: Any, tasks: list[str], seeds: Sequence[int] | None,
-            indices: Sequence[int] | None, out: Path, folder: Path, staging: Path, store: Any, limits: Limits,
-            run_timeout_s: float, executor: str, render: bool, keep_run_dir: bool, sandbox: str,
-            ledger: str | Path | None, key: bytes | None) -> Submission:
+def _file(request: SubmitRequest, folder: Path, staging: Path) -> Submission:
+    """Run a checked request in the sandbox and file what it made (or say why it was rejected)."""
+    from ..protocol.tiers import get_tier
     from ..results.provenance import git_commit, manifest_hash, package_versions, utc_now
     from ..results.records import PROTOCOL
 
-    run_ref, info, extra, error = _resolve_agent(agent_ref, staging)
+    name, tasks, indices, seeds, out = request.name, list(request.tasks), request.indices, request.seeds, request.out_dir
+    tier_obj, limits = get_tier(request.tier), request.limits
+    assert limits is not None and request.run_timeout_s is not None, "checked() fills them"
+    key = request.key if request.key is not None else load_key()
+    store = request.store
+    run_ref, info, extra, error = _resolve_agent(request.agent_ref, staging)
     if error:
         return Submission(name, "rejected", error, folder, {}, [])
     if store is None:
@@ -237,9 +198,11 @@ def _submit(agent_ref: str, name: str, tier_obj: Any, tasks: list[str], seeds: S
 
         store = DEFAULT_STORE if Path(DEFAULT_STORE).exists() else None
     run_dir = _mkdir(staging / "run")
-    ledger_path = Path(ledger) if ledger is not None else ledger_beside(store)
-    res, records, load_error = run_sandboxed(run_ref, tasks, tier_obj.name, seeds, run_dir, limits, run_timeout_s, executor,
-                                    _watch_list(out, store, info) + [ledger_path], extra, indices, sandbox)
+    ledger_path = request.ledger if request.ledger is not None else ledger_beside(store)
+    run = run_split(run_ref, tasks, tier_obj.name, run_dir=run_dir, limits=limits, run_timeout_s=request.run_timeout_s,
+                    seeds=seeds, indices=indices, extra_paths=extra, watch=_watch_list(out, store, info) + [ledger_path],
+                    sandbox=request.sandbox)
+    res, records, load_error = run.sandbox, run.records, run.load_error
     _keep_logs(harness_dir(run_dir), staging / "logs")
     if load_error is not None:
         reason = f"the agent could not be loaded: {load_error['type']}: {load_error['message']}"
@@ -268,7 +231,7 @@ def _submit(agent_ref: str, name: str, tier_obj: Any, tasks: list[str], seeds: S
         "seeds": sorted({int(r["seed"]) for r in records}) if seeds is None else [int(s) for s in seeds],
         "limits": {"memory_mb": limits.memory_mb, "timeout_s": limits.timeout_s, "cpu_s": limits.cpu_limit_s,
                    "file_size_mb": limits.file_size_mb, "disk_mb": limits.disk_mb,
-                   "max_processes": limits.max_processes, "run_timeout_s": run_timeout_s, "executor": executor},
+                   "max_processes": limits.max_processes, "run_timeout_s": request.run_timeout_s},
         "sandbox": {"kind": res.enforcement.get("sandbox", "landlock"), "status": res.status, "reason": res.reason,
                     "wall_s": round(res.wall_s, 3), "enforcement": res.enforcement},
         "training_budget": BUDGET_NOTE,
@@ -284,7 +247,7 @@ def _submit(agent_ref: str, name: str, tier_obj: Any, tasks: list[str], seeds: S
         meta["signature"] = sign(meta, key)
     (staging / "metadata.json").write_text(json.dumps(meta, indent=1, sort_keys=True, allow_nan=False) + "\n",
                                            encoding="utf-8")
-    if keep_run_dir:
+    if request.keep_run_dir:
         copy_regular_files(run_dir, staging / "run-files", KEEP_RUN_CAP_BYTES)
     shutil.rmtree(run_dir, ignore_errors=True)
     shutil.rmtree(harness_dir(run_dir), ignore_errors=True)
@@ -296,7 +259,7 @@ def _submit(agent_ref: str, name: str, tier_obj: Any, tasks: list[str], seeds: S
     with Ledger(ledger_path) as book:
         book.record(name, records, "submit")
     sub = Submission(name, "accepted", "", folder, meta, records, res)
-    if render:
+    if request.render:
         from ..report.leaderboard import render_leaderboard
 
         sub.rendered = render_leaderboard(store if store is not None else out, out, ledger=ledger_path, key=key)
