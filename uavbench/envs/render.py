@@ -6,8 +6,9 @@ is asked for.
 
 from __future__ import annotations
 
+import weakref
 from collections import deque
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -16,6 +17,9 @@ from ..core.dynamics import BatchedSim
 from ..core.grid import cell_centres
 
 __all__ = ["FrameRenderer", "TrajectoryRecorder", "draw_frame", "save_trajectory_png"]
+
+#: The AoI colour bar of each axes drawn on, kept here rather than on the axes object (matplotlib's).
+_COLORBARS: "weakref.WeakKeyDictionary[Any, Any]" = weakref.WeakKeyDictionary()
 
 UAV_COLOURS = ("tab:red", "tab:blue", "tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:pink", "tab:olive")
 
@@ -72,10 +76,11 @@ def draw_frame(ax, sim: BatchedSim, trails: Sequence[Sequence[int]], *, env_inde
     text = title or ""
     text += f"  t = {sim.t[env_index]:.1f} s, avg AoI {sim.avg_aoi[env_index]:.1f} s, max AoI {sim.max_aoi[env_index]:.1f} s"
     ax.set_title(text.strip(), fontsize=9)
-    if not hasattr(ax, "_uavbench_cbar"):
-        ax._uavbench_cbar = ax.figure.colorbar(pts, ax=ax, label="AoI (s)", fraction=0.046, pad=0.04)
+    colorbar = _COLORBARS.get(ax)
+    if colorbar is None:
+        _COLORBARS[ax] = ax.figure.colorbar(pts, ax=ax, label="AoI (s)", fraction=0.046, pad=0.04)
     else:
-        ax._uavbench_cbar.update_normal(pts)
+        colorbar.update_normal(pts)
 
 
 class FrameRenderer:

@@ -315,7 +315,7 @@ class SandboxedProcess:
             log.join(2.0)
         stderr = self.stderr_tail()
         sig = -rc if rc < 0 else None
-        if self.kind == "bwrap" and rc > 128 and rc - 128 in signal.Signals._value2member_map_:
+        if self.kind == "bwrap" and rc > 128 and rc - 128 in {s.value for s in signal.Signals}:
             sig = rc - 128  # bwrap's init reports its child's death by a signal as 128 + the signal
         if sig == signal.SIGXCPU:
             return "cpu", f"CPU-time limit of {self.limits.cpu_limit_s} s exceeded (RLIMIT_CPU)"
