@@ -47,3 +47,25 @@ def test_too_few_points_in_the_last_doubling(curves):
     assert curves.trend_verdict(None) == "too few points"
     table = curves.trend_table({"x": points})
     assert "| x | 9,000 at 1.00 M | 7,800 at 4.00 M |" in table and "too few points" in table
+
+
+def test_a_state_is_a_pickle_free_checkpoint_that_resumes(curves, tmp_path: Path):
+    pytest.importorskip("torch")
+    from uavbench.agents import make_agent
+    from uavbench.tasks import make_task
+
+    agent = make_agent("ppo-mlp", tier="smoke", seed=0)
+    agent.pretrain([make_task("uavbench/paper-v0", "train", 0)], None, 700)
+    state = tmp_path / "state" / "ppo-mlp"
+    info = {"agent_name": "ppo-mlp", "task": "uavbench/paper-v0", "seed": 0, "tier": "smoke", "wall_s": 1.5}
+    curves._save_state(state, agent, info)
+    curves._save_state(state, agent, info)  # a second point replaces the first, atomically
+    assert not list(state.parent.glob("*.tmp")) and not list(state.parent.glob("*.old"))
+    assert not [p for p in state.rglob("*") if p.suffix in (".pkl", ".pickle")]
+    again, read = curves._load_state(state)
+    assert read == info and curves.agent_steps(again) == curves.agent_steps(agent) > 0
+    for (name, a), (_, b) in zip(agent.net.state_dict().items(), again.net.state_dict().items()):
+        assert (a == b).all(), name
+    (tmp_path / "old.pkl").write_bytes(b"\x80\x04N.")
+    with pytest.raises(SystemExit, match="not a learning-curve state"):
+        curves._load_state(tmp_path / "old.pkl")
