@@ -154,3 +154,15 @@ def test_registering_imports_no_agent_code():
     code = ("import sys, uavbench.agents as ua; ua.agent_spec('cellpick').tiers; "
             "assert 'torch' not in sys.modules and 'uavbench.agents.native.agent' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_a_subclass_of_a_reference_starts_from_the_reference_presets():
+    pytest.importorskip("torch")
+    from uavbench.agents.native.agent import NativeAgent
+
+    class Mine(NativeAgent):
+        name = "mine"
+
+    assert Mine(tier="quick").config == NativeAgent(tier="quick").config
+    with pytest.raises(ValueError, match="unknown tier 'huge' for agent 'cellpick'"):
+        Mine(tier="huge")

@@ -244,6 +244,15 @@ def _builtin(name: str) -> AgentSpec:
     return read_spec_file(spec_file_of(name))
 
 
-def builtin_preset(name: str, tier: str | None) -> dict[str, Any]:
-    """The preset of `tier` in the built-in agent `name`'s spec file (what its class applies; see `AgentSpec.preset`)."""
+def builtin_preset(name: str | type, tier: str | None) -> dict[str, Any]:
+    """The preset of `tier` in the built-in agent `name`'s spec file (what its class applies; see `AgentSpec.preset`).
+
+    `name` may be the class: then the spec of the nearest class of its MRO that names a built-in agent
+    (a subclass of a reference starts from the reference's presets)."""
+    if isinstance(name, type):
+        own = [vars(k).get("name") for k in name.__mro__]
+        found = next((n for n in own if isinstance(n, str) and n and spec_file_of(n).is_file()), None)
+        if found is None:
+            raise ValueError(f"{name.__name__} is no built-in agent nor a subclass of one: it has no presets")
+        name = found
     return _builtin(name).preset(tier)

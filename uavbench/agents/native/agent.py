@@ -335,7 +335,7 @@ class NativeAgent(Agent):
     @classmethod
     def _preset(cls, tier: str | None) -> dict[str, Any]:
         """The `NativeConfig` changes of `tier` in this agent's spec file ({} for None)."""
-        return builtin_preset(cls.name, tier)
+        return builtin_preset(cls, tier)
 
     # ------------------------------------------------------------------ checkpoints
     def save(self, path: str | os.PathLike) -> None:

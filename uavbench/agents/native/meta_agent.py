@@ -63,7 +63,7 @@ class MLDRLCellAgent(NativeAgent):
             raise ValueError("mldrl-cell meta-trains the cell picker: NativeConfig.controller must be 'cell'")
         if isinstance(meta, dict):
             meta = CellMetaConfig.from_dict(meta)
-        base = meta if meta is not None else CellMetaConfig(**builtin_preset(self.name, tier).get("meta", {}))
+        base = meta if meta is not None else CellMetaConfig(**builtin_preset(type(self), tier).get("meta", {}))
         self.meta = base.replace(**meta_changes) if meta_changes else base
         self.trainer: CellMetaTrainer | None = None
         self._session: dict[str, Any] | None = None
@@ -71,7 +71,7 @@ class MLDRLCellAgent(NativeAgent):
     @classmethod
     def _preset(cls, tier: str | None) -> dict[str, Any]:
         """The `NativeConfig` changes of `tier` (its spec's `meta` table is the `CellMetaConfig`'s)."""
-        return {k: v for k, v in builtin_preset(cls.name, tier).items() if k != "meta"}
+        return {k: v for k, v in builtin_preset(cls, tier).items() if k != "meta"}
 
     def __repr__(self) -> str:
         return f"MLDRLCellAgent(I={self.meta.I}, W={self.meta.W}, teacher={self.config.teacher!r}, seed={self.seed})"
