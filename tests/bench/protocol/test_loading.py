@@ -48,6 +48,24 @@ def test_load_agent_entry_point(tmp_path, monkeypatch):
         load_agent("plugin-tuor")
 
 
+def test_an_entry_point_may_publish_an_agent_spec(tmp_path, monkeypatch):
+    dist = tmp_path / "uavbench_spec_plugin-0.2.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: uavbench-spec-plugin\nVersion: 0.2\n")
+    (dist / "entry_points.txt").write_text("[uavbench.agents]\nspec-random = spec_plugin:SPEC\n")
+    (tmp_path / "spec_plugin.py").write_text(
+        "from uavbench.agents import AgentSpec\n"
+        "SPEC = AgentSpec(name='spec-random', path='uavbench.agents.random_agent:RandomAgent', max_uavs=2,\n"
+        "                 training_note='none at all', presets={'smoke': {}})\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    f = load_agent("spec-random")
+    assert (f.kind, f.name, f.max_uavs, f.training_note, f.source) == ("entry_point", "spec-random", 2, "none at all",
+                                                                      "uavbench-spec-plugin==0.2")
+    assert type(f.make(seed=0, tier="smoke")).__name__ == "RandomAgent"
+    with pytest.raises(ValueError, match="unknown tier 'quick' for agent 'spec-random'"):
+        f.make(seed=0, tier="quick")
+
+
 def test_load_agent_rejects_non_agents():
     f = load_agent("uavbench.tasks:make_task")
     with pytest.raises(TypeError):
