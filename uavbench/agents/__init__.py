@@ -2,7 +2,7 @@
 
     >>> import uavbench.agents as ua
     >>> ua.list_agents()
-    ['greedy-max-aoi', 'random', 'tour']
+    ['a2c', 'cellpick', ..., 'tour', 'tour-replan', 'tour-stale']
     >>> res = ua.evaluate(ua.make_agent("greedy-max-aoi"), "uavbench/paper-v0", index=0, episodes=1)
 
 Every registered agent is an `AgentSpec` (`spec.py`), the built-in ones one declarative file each in
