@@ -149,4 +149,4 @@ def resolve_scenario(
         raise ValueError(f"n_uavs must be an int >= 1, got {n_uavs!r}")
     reward = REWARDS.resolve(reward)[1] if callable(reward) else REWARDS.resolve(reward)[0]  # an unknown name: ValueError
     return Scenario(np.array(positions, dtype=np.float64), resolved, int(n_uavs), obs_mode, render_mode, task_id, prior,
-                    reward)
+                    reward=reward)
