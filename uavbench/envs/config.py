@@ -14,6 +14,7 @@ from ..core.layout import random_positions
 from ..core.macro import check_action_mode, check_cell_mask
 from ..core.observe import OBS_MODES
 from ..core.params import SystemParams
+from ..core.rewards import DEFAULT_REWARD, REWARDS, RewardFn
 
 if TYPE_CHECKING:
     from ..tasks import Task
@@ -44,6 +45,8 @@ class Scenario:
     """"step" (the paper's moves, Discrete(4)) or "cell" (fly to a cell, Discrete(C*C)); core/macro.py."""
     cell_mask: str = "any"
     """With cell actions, the cells a deciding UAV may pick: "any" (but its own) or "occupied" (believed)."""
+    reward: "str | RewardFn" = DEFAULT_REWARD
+    """The reward the env hands out: a name in `uavbench.REWARDS` or a callable of a `RewardStep`."""
 
     @property
     def information(self) -> str:
@@ -74,6 +77,7 @@ def resolve_scenario(
     information: str | None = None,
     action_mode: str = "step",
     cell_mask: str = "any",
+    reward: "str | RewardFn | None" = None,
     **param_overrides: Any,
 ) -> Scenario:
     """Build the scenario from either a registered task, explicit positions, or a seeded random map.
@@ -90,6 +94,9 @@ def resolve_scenario(
 
     `action_mode="cell"` gives every face "fly to cell" actions (`uavbench.core.macro`), with the
     deciding UAVs' masks per `cell_mask`; the default `"step"` is the paper's per-move actions.
+
+    `reward`: what the env hands out, a name in `uavbench.REWARDS` (default `"paper"`, eq. 14) or a
+    callable of a `uavbench.core.rewards.RewardStep`; it never changes the dynamics or J.
     """
     check_action_mode(action_mode)
     check_cell_mask(cell_mask)
@@ -153,5 +160,6 @@ def resolve_scenario(
     n_uavs = 1 if n_uavs is None else n_uavs
     if isinstance(n_uavs, bool) or not isinstance(n_uavs, (int, np.integer)) or n_uavs < 1:
         raise ValueError(f"n_uavs must be an int >= 1, got {n_uavs!r}")
+    reward = REWARDS.resolve(reward)[1] if callable(reward) else REWARDS.resolve(reward)[0]  # an unknown name: ValueError
     return Scenario(np.array(positions, dtype=np.float64), resolved, int(n_uavs), obs_mode, render_mode, task_id, prior,
-                    action_mode, cell_mask)
+                    action_mode=action_mode, cell_mask=cell_mask, reward=reward)

@@ -55,6 +55,9 @@ class AoIParallelEnv(SessionViews, ParallelEnv):
     With cell actions: once per flight, at its arrival, the sum of its moves' eq. (14) rewards (at the
     terminating step every UAV gets what its unfinished flight earned). A step of the env then lasts
     until the first arrival of a UAV (or the end); the budget counts simulator moves, as per step.
+    `reward=` picks another: a name in `uavbench.REWARDS` (`"aoi_drop"`: the epoch's AoI drop, the same
+    for every UAV) or a callable of a `uavbench.core.rewards.RewardStep` returning a scalar, (K,)-per-copy
+    or (B, K) values (broadcast). The reward never changes the dynamics or J.
 
     ## Episode end
     The step whose epoch reaches or passes T terminates the episode for every agent (a true
@@ -67,7 +70,7 @@ class AoIParallelEnv(SessionViews, ParallelEnv):
     ## Arguments
     `n_uavs=1`, `sensor_positions=None` ((N, 2) metres), `n_sensors=120` and `seed=0` for a
     uniform random map, `params=SystemParams()` or keyword overrides of its fields,
-    `obs_mode="paper"`, `render_mode=None`, `flat_info=False`, `action_mode="step"` (or `"cell"`),
+    `obs_mode="paper"`, `render_mode=None`, `flat_info=False`, `action_mode="step"` (or `"cell"`), `reward="paper"`,
     `cell_mask="any"` (or `"occupied"`, cell actions only), or `task=ID, split="test", index=0,
     phase="after"` for a registered task.
 

@@ -16,6 +16,7 @@ from ..core.belief import KnowledgeView
 from ..core.dynamics import BatchedSim
 from ..core.macro import MacroFlight
 from ..core.observe import make_observer
+from ..core.rewards import RewardTracker
 from .config import Scenario
 from .render import FrameRenderer, save_trajectory_png
 
@@ -123,6 +124,7 @@ class SimSession:
         self.n_actions = 4 if self.macro is None else self.macro.n_actions
         self._masks: NDArray[np.int8] | None = None
         self.observer = make_observer(self.sim, scenario.obs_mode)
+        self.reward = RewardTracker(scenario.reward, scenario.params, 1)
         self.trail_length = trail_length
         self.full_path: list[list[int]] = [[] for _ in range(scenario.n_uavs)]
         self._renderer: FrameRenderer | None = None
@@ -142,6 +144,7 @@ class SimSession:
 
     def reset(self) -> NDArray[np.float32]:
         self.sim.reset()
+        self.reward.reset()
         if self.macro is not None:
             self.macro.reset()
             self._masks = self.macro.action_masks()[0].astype(np.int8)
@@ -192,7 +195,10 @@ class SimSession:
                         "max_aoi": t - sim.min_gen_time.item(0)}
         self._done = sim.terminated.item(0)
         self.last_dt = dt
-        self.last_reward = reward.tolist()[0]
+        if self.macro is None:
+            self.last_reward = self.reward(sim, reward).tolist()[0]
+        else:
+            self.last_reward = self.reward(sim, reward, ended=ready, dt=np.array([dt])).tolist()[0]
         self.last_oob = oob.tolist()[0]
         self._ready = ready.tolist()[0]
         if self.macro is None:

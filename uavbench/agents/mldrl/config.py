@@ -7,8 +7,10 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..grid_conv import CONV_CHANNELS, check_channels, check_network
+from ..spec import builtin_preset
+from ..training_reward import DEFAULT_TRAIN_REWARD
 
-__all__ = ["MLDRLConfig", "TIER_PRESETS"]
+__all__ = ["MLDRLConfig"]
 
 _DTYPES = ("float32", "float64")
 _ACT_MODES = ("greedy", "sample")
@@ -42,9 +44,9 @@ class MLDRLConfig:
     ls_ratio: float = 0.5
     """Shrink factor r of the backtracking line search."""
     gamma: float = 0.99
-    """Discount per decision epoch (Table I's alpha_1 = 0.99, see MODEL.md)."""
+    """Discount per decision epoch (Table I's alpha_1 = 0.99, see docs/model.md)."""
     gae_lambda: float = 0.95
-    """GAE lambda (Table I's alpha_2 = 0.95, see MODEL.md)."""
+    """GAE lambda (Table I's alpha_2 = 0.95, see docs/model.md)."""
     normalize_advantages: bool = True
     """Standardise the advantages of each task's batch (mean 0, std 1) before every loss."""
     value_lr: float = 1e-3
@@ -75,7 +77,7 @@ class MLDRLConfig:
     act_mode: str = "sample"
     """How `act` picks actions: "sample" (seeded draws from the policy, the default: its argmax
     gets stuck in loops, docs/baselines.md "Training reward") or "greedy" (argmax)."""
-    train_reward: str = "aoi_drop"
+    train_reward: str = DEFAULT_TRAIN_REWARD
     """What the rollouts are rewarded with: "aoi_drop" (J-aligned, default) or "paper" (eq. 14);
     `uavbench.agents.training_reward`. The env's reward and the scores are unaffected."""
     device: str = "cpu"
@@ -164,19 +166,7 @@ class MLDRLConfig:
         return cls(**data)
 
     @classmethod
-    def for_tier(cls, tier: str, **overrides: Any) -> "MLDRLConfig":
-        """The preset of a budget tier (`TIER_PRESETS`, see docs/mldrl.md), with `overrides` applied."""
-        if tier not in TIER_PRESETS:
-            raise ValueError(f"unknown tier {tier!r}; MLDRL presets exist for {sorted(TIER_PRESETS)}")
-        return cls(**{**TIER_PRESETS[tier], **overrides})
-
-
-#: Per-tier presets. One meta-iteration costs at most 2 * I * W * ceil(T / (phi + l/v)) env steps
-#: (training + validation episodes; 2 * I * W * 693 with the paper's T = 1800 s), so the tier budget
-#: fixes how many meta-iterations fit (docs/mldrl.md, "Budget tiers").
-TIER_PRESETS: dict[str, dict[str, Any]] = {
-    "smoke": {"I": 2, "W": 2, "hidden": 64, "value_epochs": 1},
-    "quick": {"I": 4, "W": 2},
-    "standard": {"I": 8, "W": 4},
-    "paper": {"I": 20, "W": 20, "M": 100, "task_chunk": 5},
-}
+    def for_tier(cls, tier: str | None, **overrides: Any) -> "MLDRLConfig":
+        """The preset of a budget tier (uavbench/agents/specs/mldrl.toml; docs/mldrl.md), with `overrides` applied;
+        Table I for None, a ValueError listing the tiers for an unknown one."""
+        return cls(**{**builtin_preset("mldrl", tier), **overrides})

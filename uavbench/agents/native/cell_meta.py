@@ -42,12 +42,13 @@ from ...core.params import SystemParams
 from ..mldrl.meta import MetaProblem, adapt_one, inner_path, trpo_meta_step
 from ..mldrl.trainer import subsample
 from ..sampling import sample_from_logits
+from ..training_reward import DEFAULT_TRAIN_REWARD
 from .controllers import CELL_FEATURES, CellController
 from .networks import CellScorer
 from .ppo import gae
 from .rollout import DecisionBatch, run_episodes
 
-__all__ = ["CellMetaConfig", "CellMetaTrainer", "META_TIER_PRESETS"]
+__all__ = ["CellMetaConfig", "CellMetaTrainer"]
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,7 @@ class CellMetaConfig:
     """Episodes per adaptation batch (one inner update each); None: W."""
     adapt_lr: float | None = None
     """Step size of the adaptation updates; None: inner_lr."""
-    train_reward: str = "aoi_drop"
+    train_reward: str = DEFAULT_TRAIN_REWARD
 
     def __post_init__(self) -> None:
         for name, low in {"I": 1, "W": 1, "n_inner_steps": 1, "cg_iters": 1, "ls_backtracks": 1,
@@ -121,18 +122,8 @@ class CellMetaConfig:
             raise ValueError(f"unknown CellMetaConfig field(s) {unknown}")
         return cls(**data)
 
-    @classmethod
-    def for_tier(cls, tier: str | None, **changes: Any) -> "CellMetaConfig":
-        return cls(**{**META_TIER_PRESETS.get(tier or "", {}), **changes})
 
 
-#: Tasks and episodes per meta-iteration by budget tier (as MLDRL's presets, docs/native.md).
-META_TIER_PRESETS: dict[str, dict[str, Any]] = {
-    "smoke": {"I": 2, "W": 2, "value_epochs": 1},
-    "quick": {"I": 4, "W": 2},
-    "standard": {"I": 8, "W": 4},
-    "paper": {"I": 20, "W": 20, "task_chunk": 5},
-}
 
 
 class _TaggedController:

@@ -28,7 +28,7 @@ from .loading import load_agent
 if TYPE_CHECKING:
     from .job import Job
 
-__all__ = ["AgentHost", "LocalHost", "TrainTasks", "Failure", "Progress", "one_line", "tb_tail", "safe_message", "type_name"]
+__all__ = ["AgentHost", "HostLost", "LocalHost", "TrainTasks", "Failure", "Progress", "one_line", "tb_tail", "safe_message", "type_name"]
 
 #: How a phase of the agent's own code ended badly: (status, reason, traceback or None).
 Failure = tuple[str, str, Optional[str]]
@@ -123,6 +123,15 @@ class TrainTasks(Sequence):
         return f"TrainTasks({self.task_id!r}, n={self._n})"
 
 
+class HostLost(Exception):
+    """The process that hosts the agent is gone (it died, passed its deadline or broke the channel).
+
+    Not something the agent's code raised: `run_job` lets it through (its handlers of the agent's
+    exceptions re-raise it first) to the executor, which records the cell and restarts the job's
+    other cells (`submission.remote.AgentProcessLost` is the one the sandbox raises).
+    """
+
+
 class AgentHost(ABC):
     """The agent of one job, as protocol v0 sees it: build, pre-train, copy per test task, adapt, evaluate.
 
@@ -193,10 +202,11 @@ class LocalHost(AgentHost):
         seed_everything(job.seed)
         for module in job.preload:
             importlib.import_module(module)
-        self._base = load_agent(job.load_ref).make(seed=job.seed, tier=job.tier)
+        factory = load_agent(job.load_ref)
+        self._base = factory.make(seed=job.seed, tier=job.tier)
         limit_threads(threads)
         seed_everything(job.seed)
-        self.privileged = bool(getattr(self._base, "privileged", False))
+        self.privileged = bool(factory.privileged)  # the spec's: what the leaderboards label it
         self.obs_mode = getattr(self._base, "obs_mode", "paper")
 
     def pretrain(self, task_id: str, budget: int, on_progress: Progress | None) -> Failure | None:
