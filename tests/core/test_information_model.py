@@ -63,7 +63,7 @@ def _same(a: list[np.ndarray], b: list[np.ndarray]) -> bool:
 
 
 @settings(max_examples=25, deadline=None)
-@given(seed=st.integers(0, 10_000), n=st.integers(3, 25), moved=st.integers(1, 3), obs_mode=st.sampled_from(["paper", "grid"]))
+@given(seed=st.integers(0, 10_000), n=st.integers(3, 25), moved=st.integers(1, 3), obs_mode=st.sampled_from(["paper", "grid", "cells"]))
 def test_v1_views_agree_until_a_uav_senses_a_difference(seed: int, n: int, moved: int, obs_mode: str) -> None:
     task_a, task_b = _pair(seed, n, min(moved, n), "discover")
     differs = [x != y for x, y in zip(_cell_contents(task_a), _cell_contents(task_b))]
@@ -111,7 +111,7 @@ def _fly_pair(task_a, task_b, obs_mode: str, steps: int, seed: int = 0) -> tuple
 
 
 @pytest.mark.parametrize("task_id", [i for i in uavbench.tasks.list_tasks() if i.endswith("-v1")])
-@pytest.mark.parametrize("obs_mode", ["paper", "grid"])
+@pytest.mark.parametrize("obs_mode", ["paper", "grid", "cells"])
 def test_every_v1_variant_hides_what_was_not_sensed(task_id: str, obs_mode: str) -> None:
     """Task 0's deployment map with two post-disaster maps (its own, and one where every moved sensor moved the
     other way): alike until a UAV senses a cell where they differ; the same pair under v0 differs at once."""
@@ -125,7 +125,7 @@ def test_every_v1_variant_hides_what_was_not_sensed(task_id: str, obs_mode: str)
     assert not first_v0
 
 
-@pytest.mark.parametrize("obs_mode", ["paper", "grid"])
+@pytest.mark.parametrize("obs_mode", ["paper", "grid", "cells"])
 def test_v0_views_differ_at_the_first_observation(obs_mode: str) -> None:
     task_a, task_b = _pair(3, 12, 2, "full")
     env_a = uavbench.parallel_env(task=task_a, obs_mode=obs_mode)
@@ -133,7 +133,7 @@ def test_v0_views_differ_at_the_first_observation(obs_mode: str) -> None:
     obs_a, _ = env_a.reset()
     obs_b, _ = env_b.reset()
     assert not _same(_view(env_a, obs_a), _view(env_b, obs_b))
-    if obs_mode == "grid":  # the grid observation itself shows the new map under v0
+    if obs_mode in ("grid", "cells"):  # these observations themselves show the new map under v0
         assert not np.array_equal(obs_a["uav_0"], obs_b["uav_0"])
 
 

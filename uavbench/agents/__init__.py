@@ -38,3 +38,4 @@ _register_references()
 from . import mldrl as _mldrl  # noqa: E402,F401
 from . import sb3 as _sb3  # noqa: E402,F401
 from . import native as _native  # noqa: E402,F401
+from . import maskppo as _maskppo  # noqa: E402,F401

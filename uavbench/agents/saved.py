@@ -62,6 +62,10 @@ def load_saved_agent(folder: str | Path, **changes: Any) -> Agent:
         from ..interop.benchmarl_task import load_policy
 
         return load_policy(folder)
+    if _meta_field(folder, "agent.json", "agent") == "sb3-maskppo":  # sb3-contrib's MaskablePPO on cell actions
+        from .maskppo.agent import MaskPPOAgent
+
+        return MaskPPOAgent.from_checkpoint(folder)
     if _meta_field(folder, "agent.json", "fleet"):
         from .sb3.shared import SharedPPOAgent
 

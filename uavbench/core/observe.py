@@ -18,6 +18,22 @@ Grid mode, per UAV k, shape (6, C, C) indexed [channel, row (y), col (x)], row 0
     4: number of other UAVs at each cell
     5: remaining time / T, everywhere
 Its size does not depend on N, so one network can serve every sensor density.
+
+Cells mode (for cell actions, "fly to cell"), per UAV k, shape (J, F): one row per cell (flat index
+row * C + col, the cell action's index), the `CELL_FEATURES` columns:
+    0 count      believed sensors in the cell * J / N     (1 = the mean density)
+    1 sum_aoi    sum of their AoI / T * J / N              (what collecting it removes from avg AoI)
+    2 max_aoi    max of their AoI / T
+    3 max_share  max_aoi / the largest AoI of all believed-placed sensors (1 where the oldest is)
+    4 dist       Manhattan distance in cells from UAV k / (2 (C - 1))
+    5 dx, 6 dy   (col, row) of the cell minus UAV k's / (C - 1)
+    7 own        1 at UAV k's cell
+    8 others     other UAVs at (or ending their move in) the cell
+    9 nearest    Manhattan distance of the nearest other UAV / (2 (C - 1)); 1 when K = 1
+   10 remaining  max(T - t, 0) / T, every row
+   11 reach      min(1, flight time to the cell / remaining time)
+A per-cell model (one shared MLP per row, one logit per cell) reads it as a set, whatever C.
+Like the grid's channels 0-2, columns 0-3 come from the belief, never the true map under "discover".
 Channels 0-2 show the *belief* (core/belief.py): under full information (v0) that is the true
 map; under the "discover" model (v1) a sensor counts in the cell the belief puts it in (its prior
 cell until a UAV senses otherwise) and a lost sensor (location unknown) counts in no cell. The
@@ -34,11 +50,13 @@ from .channel import upload_time_s
 from .dynamics import BatchedSim
 from .grid import cell_centres
 
-__all__ = ["OBS_MODES", "GRID_CHANNELS", "paper_obs_size", "aoi_obs_high", "PaperObserver", "GridObserver", "make_observer",
+__all__ = ["OBS_MODES", "GRID_CHANNELS", "CELL_FEATURES", "CellObserver", "paper_obs_size", "aoi_obs_high", "PaperObserver", "GridObserver", "make_observer",
            "grid_obs_of_cells"]
 
-OBS_MODES: tuple[str, ...] = ("paper", "grid")
+OBS_MODES: tuple[str, ...] = ("paper", "grid", "cells")
 GRID_CHANNELS: tuple[str, ...] = ("mean_aoi", "max_aoi", "sensor_count", "self", "others", "remaining_time")
+CELL_FEATURES: tuple[str, ...] = ("count", "sum_aoi", "max_aoi", "max_share", "dist", "dx", "dy", "own", "others",
+                                  "nearest", "remaining", "reach")
 
 
 def paper_obs_size(n_sensors: int, n_cells: int, n_uavs: int) -> int:
@@ -207,6 +225,92 @@ def _write_grid_obs_belief(t, gen_time, belief_cell, uav_cell, horizon, out):
         _fill_copy(out, b, total, top, count, max(horizon - t[b], 0.0) * inv_t, uav_cell)
 
 
+class CellObserver:
+    """Writes the (J, F) per-cell feature table of every UAV of every copy (module doc) into a reused buffer."""
+
+    def __init__(self, sim: BatchedSim) -> None:
+        self.sim = sim
+        self.shape = (sim.n_cells, len(CELL_FEATURES))
+        self.high_aoi = aoi_obs_high(sim)
+        self._buf = np.zeros((sim.n_envs, sim.n_uavs) + self.shape, dtype=np.float32)
+
+    def low_high(self) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        sim = self.sim
+        j, n = sim.n_cells, max(sim.n_sensors, 1)
+        low = np.zeros(self.shape, dtype=np.float32)
+        high = np.ones(self.shape, dtype=np.float32)
+        low[:, 5:7] = -1.0
+        high[:, 0] = j * sim.n_sensors / n
+        high[:, 1] = j * self.high_aoi
+        high[:, 2] = self.high_aoi
+        high[:, 8] = float(max(sim.n_uavs - 1, 1))
+        return low, high
+
+    def __call__(self) -> NDArray[np.float32]:
+        sim = self.sim
+        p = sim.params
+        _write_cell_obs(sim.t, sim.gen_time, sim.belief.cell, sim.uav_cell, float(p.horizon_s), float(p.move_time_s),
+                        sim.cells_per_side, self._buf)
+        return self._buf
+
+
+@njit(cache=True, nogil=True)
+def _write_cell_obs(t, gen_time, belief_cell, uav_cell, horizon, move_time, c, out):
+    """Fill out (B, K, J, F) with the per-cell features of the module doc, each sensor in its believed cell."""
+    n_envs, n_uavs, n_cells = out.shape[0], out.shape[1], out.shape[2]
+    n_sensors = belief_cell.shape[1]
+    inv_t = 1.0 / horizon
+    density = n_cells / max(n_sensors, 1)
+    span = max(c - 1, 1)
+    total = np.zeros(n_cells)
+    top = np.zeros(n_cells)
+    count = np.zeros(n_cells)
+    for b in range(n_envs):
+        total[:] = 0.0
+        top[:] = 0.0
+        count[:] = 0.0
+        oldest = 0.0
+        for i in range(n_sensors):
+            j = belief_cell[b, i]
+            if j < n_cells:
+                age = (t[b] - gen_time[b, i]) * inv_t
+                total[j] += age
+                count[j] += 1.0
+                if age > top[j]:
+                    top[j] = age
+                if age > oldest:
+                    oldest = age
+        left = max(horizon - t[b], 0.0)
+        for k in range(n_uavs):
+            uc, ur = uav_cell[b, k] % c, uav_cell[b, k] // c
+            for j in range(n_cells):
+                col, row = j % c, j // c
+                cells = abs(col - uc) + abs(row - ur)
+                f = out[b, k, j]
+                f[0] = count[j] * density
+                f[1] = total[j] * density
+                f[2] = top[j]
+                f[3] = top[j] / oldest if oldest > 0.0 else 0.0
+                f[4] = cells / (2.0 * span)
+                f[5] = (col - uc) / span
+                f[6] = (row - ur) / span
+                f[7] = 1.0 if j == uav_cell[b, k] else 0.0
+                others = 0.0
+                nearest = 2 * span
+                for o in range(n_uavs):
+                    if o != k:
+                        oc, orow = uav_cell[b, o] % c, uav_cell[b, o] // c
+                        d = abs(col - oc) + abs(row - orow)
+                        if d == 0:
+                            others += 1.0
+                        if d < nearest:
+                            nearest = d
+                f[8] = others
+                f[9] = nearest / (2.0 * span)
+                f[10] = left * inv_t
+                f[11] = min(1.0, cells * move_time / left) if left > 0.0 else 1.0
+
+
 def grid_obs_of_cells(t: NDArray[np.float64], gen_time: NDArray[np.float64], sensor_cell: NDArray[np.int64],
                       uav_cell: NDArray[np.int64], params) -> NDArray[np.float32]:
     """The (B, K, 6, C, C) grid observation with each sensor counted in `sensor_cell` (B, N; J: nowhere): what
@@ -220,10 +324,12 @@ def grid_obs_of_cells(t: NDArray[np.float64], gen_time: NDArray[np.float64], sen
     return out.reshape(b, k, len(GRID_CHANNELS), c, c)
 
 
-def make_observer(sim: BatchedSim, mode: str) -> PaperObserver | GridObserver:
-    """The observation builder of `mode` ("paper" or "grid") over `sim`."""
+def make_observer(sim: BatchedSim, mode: str) -> PaperObserver | GridObserver | CellObserver:
+    """The observation builder of `mode` ("paper", "grid" or "cells") over `sim`."""
     if mode == "paper":
         return PaperObserver(sim)
     if mode == "grid":
         return GridObserver(sim)
+    if mode == "cells":
+        return CellObserver(sim)
     raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {mode!r}")
