@@ -25,9 +25,10 @@ from uavbench.agents.maskppo.policy import CellPointerPolicy
 from uavbench.agents.maskppo.venv import CellSB3VecEnv
 
 
-def evaluate(model, tasks, cell_mask: str) -> float:
+def evaluate(model, tasks, cfg: dict) -> float:
     """Mean J of the argmax policy on the tasks' post-disaster layouts (one vector env, one copy per task)."""
-    env = CellSB3VecEnv([t.agent_layout for t in tasks], tasks[0].params, cell_mask=cell_mask)
+    env = CellSB3VecEnv([t.agent_layout for t in tasks], tasks[0].params, cell_mask=cfg["cell_mask"],
+                        candidates=cfg["candidates"], reward=cfg["reward"])
     obs = env.reset()
     js: dict[int, float] = {}
     while len(js) < len(tasks):
@@ -50,7 +51,7 @@ class Curve(BaseCallback):
             if "episode" in info:
                 self.train_j.append(info["episode"]["J"])
         if self.env.moves >= self.next:
-            j = evaluate(self.model, self.tests, self.cfg["cell_mask"])
+            j = evaluate(self.model, self.tests, self.cfg)
             row = {"moves": self.env.moves, "decisions": self.num_timesteps, "J_test": j,
                    "J_train_recent": float(np.mean(self.train_j[-16:])) if self.train_j else None,
                    "wall_s": round(time.time() - self.t0, 1)}
@@ -77,7 +78,8 @@ def main() -> None:
         cfg[key] = type(MASKPPO_DEFAULTS[key])(value)
     train = [make_task(args.task, "train", i) for i in range(cfg["n_envs"])]
     tests = [make_task(args.task, "test", i) for i in range(args.tests)]
-    env = CellSB3VecEnv([t.before for t in train], train[0].params, cell_mask=cfg["cell_mask"])
+    env = CellSB3VecEnv([t.before for t in train], train[0].params, cell_mask=cfg["cell_mask"],
+                        candidates=cfg["candidates"], reward=cfg["reward"])
     model = MaskablePPO(CellPointerPolicy, env, seed=args.seed, policy_kwargs={"hidden": cfg["hidden"]},
                         **sb3_kwargs(cfg))
     rows: list[dict] = []
@@ -89,7 +91,7 @@ def main() -> None:
             return env.moves + env.max_moves_per_step <= args.moves
 
     model.learn(total_timesteps=10**9, callback=[cb, Stop()])
-    rows.append({"moves": env.moves, "decisions": model.num_timesteps, "J_test": evaluate(model, tests, cfg["cell_mask"]),
+    rows.append({"moves": env.moves, "decisions": model.num_timesteps, "J_test": evaluate(model, tests, cfg),
                  "J_train_recent": float(np.mean(cb.train_j[-16:])) if cb.train_j else None,
                  "wall_s": round(time.time() - t0, 1)})
     print(json.dumps(rows[-1]), flush=True)

@@ -28,6 +28,7 @@ if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
   python -m pip install --quiet "torch==2.13.0"
   # torch pinned again in the same resolve: else pip takes the newest torchvision (the interop
   # extra's BenchMARL needs one) and, with it, a newer torch: the CUDA build.
+  # the learn and test extras bring sb3-contrib (MaskablePPO, the sb3-maskppo agent) with stable-baselines3
   python -m pip install --quiet -e ".[test,learn,bench,interop]" "torch==2.13.0"
   touch "$stamp"
 fi

@@ -7,6 +7,12 @@ lowers every later epoch's cost by it: J falls in proportion to `drop * (T - t1)
 (exact up to the epoch count and to crediting a flight's receptions at its end, at most one flight of
 2 (C - 1) moves early). The eq. 14 reward of a flight is nearly flat once the AoI is large
 (docs/model.md): the per-step `aoi_drop` training reward, read per flight.
+
+`MacroCost` is the exact decomposition instead: minus the sum of `eps1 avg_aoi + eps2 max_aoi` over
+the epochs of the flight (the vector env's `objective_sum`, J's numerator), so an episode's rewards
+sum to `-m J` (m, the epoch count, nearly constant). Its immediate part penalises a flight by the
+time it takes at the current AoI level (short flights), where the drop reward pays for what a
+flight collects (long ones); measured with the pointer policy: docs/agents.md.
 """
 
 from __future__ import annotations
@@ -18,7 +24,10 @@ from numpy.typing import NDArray
 
 from ..core.params import SystemParams
 
-__all__ = ["MacroAoIDrop"]
+__all__ = ["MacroAoIDrop", "MacroCost", "MACRO_REWARDS", "make_macro_reward"]
+
+#: "cost": minus the J cost of the flight's epochs (exact); "drop": the time-weighted AoI drop (shaped).
+MACRO_REWARDS: tuple[str, ...] = ("cost", "drop")
 
 _SCALE_S = 10.0
 
@@ -53,3 +62,31 @@ class MacroAoIDrop:
         self._t, self._avg, self._max = t.copy(), avg.copy(), mx.copy()
         self.reset(np.asarray(terminated, dtype=bool))
         return reward.astype(np.float32)
+
+
+class MacroCost:
+    """Minus the J cost of each macro step's epochs, scaled: episode sum = -10 m J / ((eps1 + eps2) T max_decisions)."""
+
+    def __init__(self, params: SystemParams, n_envs: int) -> None:
+        self._scale = 10.0 / ((params.weight_avg_aoi + params.weight_max_aoi) * params.horizon_s * params.max_decisions)
+        self._sum = np.zeros(n_envs)
+
+    def reset(self, mask: NDArray[np.bool_] | None = None) -> None:
+        """Episode start of the copies in `mask` (all by default)."""
+        self._sum[slice(None) if mask is None else np.asarray(mask, dtype=bool)] = 0.0
+
+    def __call__(self, info: Mapping[str, Any], terminated: NDArray[np.bool_]) -> NDArray[np.float32]:
+        total = np.asarray(info["objective_sum"], dtype=np.float64)
+        reward = -(total - self._sum) * self._scale
+        self._sum = total.copy()
+        self.reset(np.asarray(terminated, dtype=bool))
+        return reward.astype(np.float32)
+
+
+def make_macro_reward(name: str, params: SystemParams, n_envs: int) -> MacroAoIDrop | MacroCost:
+    """The macro reward `name` ("cost" or "drop") for `n_envs` copies."""
+    if name == "cost":
+        return MacroCost(params, n_envs)
+    if name == "drop":
+        return MacroAoIDrop(params, n_envs)
+    raise ValueError(f"reward must be one of {MACRO_REWARDS}, got {name!r}")

@@ -32,6 +32,8 @@ row * C + col, the cell action's index), the `CELL_FEATURES` columns:
     9 nearest    Manhattan distance of the nearest other UAV / (2 (C - 1)); 1 when K = 1
    10 remaining  max(T - t, 0) / T, every row
    11 reach      min(1, flight time to the cell / remaining time)
+   12 path_aoi   sum_aoi of every cell the x-then-y flight to the cell enters, itself included (what it collects)
+   13 rank       1 - (cells of larger max_aoi) / J: 1 at the cell of the oldest sensor
 A per-cell model (one shared MLP per row, one logit per cell) reads it as a set, whatever C.
 Like the grid's channels 0-2, columns 0-3 come from the belief, never the true map under "discover".
 Channels 0-2 show the *belief* (core/belief.py): under full information (v0) that is the true
@@ -56,7 +58,7 @@ __all__ = ["OBS_MODES", "GRID_CHANNELS", "CELL_FEATURES", "CellObserver", "paper
 OBS_MODES: tuple[str, ...] = ("paper", "grid", "cells")
 GRID_CHANNELS: tuple[str, ...] = ("mean_aoi", "max_aoi", "sensor_count", "self", "others", "remaining_time")
 CELL_FEATURES: tuple[str, ...] = ("count", "sum_aoi", "max_aoi", "max_share", "dist", "dx", "dy", "own", "others",
-                                  "nearest", "remaining", "reach")
+                                  "nearest", "remaining", "reach", "path_aoi", "rank")
 
 
 def paper_obs_size(n_sensors: int, n_cells: int, n_uavs: int) -> int:
@@ -244,6 +246,7 @@ class CellObserver:
         high[:, 1] = j * self.high_aoi
         high[:, 2] = self.high_aoi
         high[:, 8] = float(max(sim.n_uavs - 1, 1))
+        high[:, 12] = j * self.high_aoi
         return low, high
 
     def __call__(self) -> NDArray[np.float32]:
@@ -309,6 +312,19 @@ def _write_cell_obs(t, gen_time, belief_cell, uav_cell, horizon, move_time, c, o
                 f[9] = nearest / (2.0 * span)
                 f[10] = left * inv_t
                 f[11] = min(1.0, cells * move_time / left) if left > 0.0 else 1.0
+                gain = 0.0                                   # the x-then-y path: columns first, then rows
+                step = 1 if col > uc else -1
+                for x in range(uc + step, col + step, step) if col != uc else range(0):
+                    gain += total[ur * c + x]
+                step = 1 if row > ur else -1
+                for y in range(ur + step, row + step, step) if row != ur else range(0):
+                    gain += total[y * c + col]
+                f[12] = gain * density
+                larger = 0
+                for o in range(n_cells):
+                    if top[o] > top[j]:
+                        larger += 1
+                f[13] = 1.0 - larger / n_cells
 
 
 def grid_obs_of_cells(t: NDArray[np.float64], gen_time: NDArray[np.float64], sensor_cell: NDArray[np.int64],

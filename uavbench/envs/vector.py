@@ -213,6 +213,7 @@ class AoIVectorEnv(VectorEnv):
         every = np.ones(self.num_envs, dtype=bool)
         infos: dict[str, Any] = {
             "t": sim.t.copy(), "dt": sim.dt.copy(), "avg_aoi": sim.avg_aoi, "max_aoi": sim.max_aoi,
+            "objective_sum": sim.objective_sum.copy(),
             "out_of_bounds": np.array(out_of_bounds, dtype=bool),
         }
         infos.update({f"_{key}": every for key in list(infos)})

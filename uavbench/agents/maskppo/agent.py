@@ -32,6 +32,7 @@ from ...tasks.types import Task
 from ..base import Agent, AgentContext
 from ..checkpoint import TORCH_FILE, CheckpointError, library_versions, load_checkpoint_dir, save_checkpoint_dir
 from ..sb3.targets import check_budget, discover_venv, resolve_target, training_summary
+from .candidates import candidate_mask
 from .config import MASKPPO_DEFAULTS, sb3_kwargs
 from .policy import CellPointerPolicy
 from .venv import CellSB3VecEnv
@@ -112,7 +113,8 @@ class MaskPPOAgent(Agent):
                make_venv: Callable[..., Any] | None = None) -> tuple[int, list[dict[str, Any]]]:
         """Train (continuing from the current policy, if any) on `layouts` for at most `budget` moves."""
         self._threads()
-        env = CellSB3VecEnv(layouts, params, cell_mask=self.cell_mask, make_venv=make_venv)
+        env = CellSB3VecEnv(layouts, params, cell_mask=self.cell_mask, candidates=int(self.config["candidates"]),
+                            reward=str(self.config["reward"]), make_venv=make_venv)
         episodes: list[dict[str, Any]] = []
         if budget < env.max_moves_per_step:  # not even one step fits
             env.close()
@@ -181,9 +183,10 @@ class MaskPPOAgent(Agent):
         deciding = ready & ((self._target < 0) | (cell == self._target))
         if deciding.any():
             allowed = allowed_cells(self.cell_mask, np.asarray(know.sensor_cell), know.params.n_cells)
-            masks = cell_masks(allowed, cell, deciding)
             x = np.asarray(obs, dtype=np.float32)
             b, k = cell.shape
+            masks = candidate_mask(x.reshape((b * k,) + x.shape[2:]), cell_masks(allowed, cell, deciding).reshape(b * k, -1),
+                                   int(self.config["candidates"]))
             self._threads()
             chosen, _ = self._policy.predict(x.reshape((b * k,) + x.shape[2:]), deterministic=True,
                                              action_masks=masks.reshape(b * k, -1))

@@ -8,8 +8,9 @@ __all__ = ["MASKPPO_DEFAULTS", "sb3_kwargs"]
 
 #: n_envs copies step together; a rollout is n_envs * n_steps macro decisions.
 MASKPPO_DEFAULTS: dict[str, Any] = {
-    "n_envs": 16, "n_steps": 32, "batch_size": 256, "n_epochs": 10, "learning_rate": 1e-3, "gamma": 0.999,
+    "n_envs": 16, "n_steps": 32, "batch_size": 256, "n_epochs": 10, "learning_rate": 1e-3, "gamma": 0.99,
     "gae_lambda": 0.95, "ent_coef": 0.0, "clip_range": 0.2, "hidden": 64, "cell_mask": "occupied",
+    "candidates": 8, "reward": "cost",
 }
 
 

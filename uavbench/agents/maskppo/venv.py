@@ -16,7 +16,8 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from ...core.params import SystemParams
 from ...envs.vector import AoIVectorEnv
-from ..macro_reward import MacroAoIDrop
+from ..macro_reward import make_macro_reward
+from .candidates import candidate_mask
 
 __all__ = ["CellSB3VecEnv"]
 
@@ -31,7 +32,7 @@ class CellSB3VecEnv(VecEnv):
     """
 
     def __init__(self, layouts: Sequence[ArrayLike], params: SystemParams, *, cell_mask: str = "occupied",
-                 make_venv: Callable[..., Any] | None = None) -> None:
+                 candidates: int = 0, reward: str = "cost", make_venv: Callable[..., Any] | None = None) -> None:
         n = len(layouts)
         kwargs = dict(obs_mode="cells", action_mode="cell", cell_mask=cell_mask, autoreset_mode="same_step")
         if make_venv is not None:
@@ -42,7 +43,8 @@ class CellSB3VecEnv(VecEnv):
         super().__init__(n, self.venv.single_observation_space, self.venv.single_action_space)
         self.params = params
         self.cells_per_side = params.cells_per_side
-        self.reward_fn = MacroAoIDrop(params, n)
+        self.reward_fn = make_macro_reward(reward, params, n)
+        self.candidates = int(candidates)
         self.moves = 0
         self.max_moves_per_step = n * 2 * (self.cells_per_side - 1)
         self._masks = np.ones((n, params.n_cells), dtype=bool)
@@ -55,7 +57,7 @@ class CellSB3VecEnv(VecEnv):
 
     def reset(self) -> NDArray[np.float32]:
         obs, infos = self.venv.reset()
-        self._masks = np.asarray(infos["action_mask"], dtype=bool)
+        self._masks = candidate_mask(obs, infos["action_mask"], self.candidates)
         self.reward_fn.reset()
         self._ret[:] = 0.0
         self._len[:] = 0
@@ -72,7 +74,7 @@ class CellSB3VecEnv(VecEnv):
         obs, _, terminated, truncated, infos = self.venv.step(a)
         final = infos.get("final_info", infos)
         rewards = self.reward_fn(final, terminated)
-        self._masks = np.asarray(infos["action_mask"], dtype=bool)
+        self._masks = candidate_mask(obs, infos["action_mask"], self.candidates)
         self._ret += rewards
         self._len += 1
         dones = terminated | truncated
@@ -85,7 +87,7 @@ class CellSB3VecEnv(VecEnv):
         return obs, rewards, dones, out
 
     def action_masks(self) -> NDArray[np.bool_]:
-        """(n, J) the current masks (the occupied cells but the UAV's own, by default)."""
+        """(n, J) the current masks: the env's (occupied cells but the UAV's own, by default), cut to the candidates."""
         return self._masks.copy()
 
     def close(self) -> None:
