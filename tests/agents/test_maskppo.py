@@ -92,3 +92,28 @@ def test_a_damaged_checkpoint_is_refused(tmp_path) -> None:
 def test_unknown_override_is_an_error() -> None:
     with pytest.raises(ValueError, match="unknown sb3-maskppo override"):
         make_agent("sb3-maskppo", overrides={"n_env": 3})
+
+
+def test_the_cost_reward_sums_to_minus_j_times_its_epochs() -> None:
+    from uavbench.agents.macro_reward import MacroCost
+
+    task = make_task("uavbench/grid-10x10-v0", "test", 0)
+    p = task.params
+    env = uavbench.AoIVectorEnv(1, sensor_positions=task.agent_layout, params=p, obs_mode="cells",
+                                action_mode="cell", cell_mask="occupied", autoreset_mode="same_step")
+    _, info = env.reset()
+    reward = MacroCost(p, 1)
+    rng = np.random.default_rng(1)
+    total = 0.0
+    while True:
+        epochs = int(env.sim.objective_epochs[0])
+        _, _, term, _, info = env.step(np.array([rng.choice(np.flatnonzero(info["action_mask"][0]))]))
+        total += float(reward(info.get("final_info", info), term)[0])
+        if term[0]:
+            stats = info["episode"]
+            break
+    scale = 10.0 / ((p.weight_avg_aoi + p.weight_max_aoi) * p.horizon_s * p.max_decisions)
+    j, steps = float(stats["J"][0]), int(stats["decision_epochs"][0])
+    # J's numerator is J times the epochs within T: all of them, or all but the last (past T)
+    assert any(total == pytest.approx(-scale * j * m, rel=1e-9) for m in (steps, steps - 1)), (total, j, steps)
+    assert epochs > 0 and reward(info, np.array([False]))[0] <= 0.0
