@@ -165,3 +165,17 @@ def test_ippo_run_finishes_on_the_k4_task(tmp_path):
     params = uavbench.task_spec("uavbench/fleet-k4-v0").params.with_overrides({"horizon_s": 200.0})
     res = evaluate(agent, "uavbench/fleet-k4-v0", split="test", index=0, episodes=1, params=params, bound=False)
     assert res.n_uavs == 4 and np.isfinite(res.J).all()
+
+
+def test_mappo_runs_on_cell_actions_over_the_cell_table(tmp_path):
+    """BenchMARL's MLP reads the flattened (C*C, F) table; the saved policy flies cells in the harness."""
+    cfg = {**SHORT, "obs_mode": "cells", "action_mode": "cell", "cell_mask": "occupied"}
+    experiment = make_experiment("mappo", UavbenchTask.FLEET_K2, task_config=cfg, folder=None, max_frames=100,
+                                 frames_per_batch=100, minibatch_size=50, minibatch_iters=1, num_cells=(16,), n_envs=1)
+    train(experiment)
+    assert experiment.total_frames == 100
+    agent = load_policy(save_policy(experiment, tmp_path / "mappo-cells"))
+    assert agent.obs_mode == "cells" and agent.action_mode == "cell"
+    params = uavbench.task_spec("uavbench/fleet-k2-v0").params.with_overrides({"horizon_s": 200.0})
+    res = evaluate(agent, "uavbench/fleet-k2-v0", split="test", index=0, episodes=1, params=params, bound=False)
+    assert np.isfinite(res.J).all()

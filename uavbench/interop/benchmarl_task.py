@@ -76,7 +76,18 @@ class UavbenchTaskClass(TaskClass):
                     device: Any) -> Callable[[], Any]:
         """`num_envs` copies in one batched env (`batch_size=[num_envs]`), as BenchMARL's VMAS tasks."""
         kwargs = self.env_kwargs()
-        return lambda: make_torchrl_env(num_envs=num_envs, seed=seed, device=str(device), **kwargs)
+        if kwargs["obs_mode"] != "cells":
+            return lambda: make_torchrl_env(num_envs=num_envs, seed=seed, device=str(device), **kwargs)
+
+        def flat() -> Any:
+            # BenchMARL's MLP takes one feature dimension: the (C*C, F) cell table is flattened to C*C*F
+            # (the row order is the cell actions', so an MLP still sees which row is which cell).
+            from torchrl.envs import FlattenObservation, TransformedEnv
+
+            env = make_torchrl_env(num_envs=num_envs, seed=seed, device=str(device), **kwargs)
+            return TransformedEnv(env, FlattenObservation(-2, -1, in_keys=[(GROUP, "observation")]))
+
+        return flat
 
     def supports_continuous_actions(self) -> bool:
         return False

@@ -89,7 +89,10 @@ class TorchRLPolicyAgent(Agent):
         from torchrl.envs.utils import ExplorationType, set_exploration_type
 
         b, k = mask.shape[:2]
-        group_td = TensorDict({"observation": torch.as_tensor(np.asarray(obs, dtype=np.float32)),
+        x = np.asarray(obs, dtype=np.float32)
+        if self.obs_mode == "cells":   # BenchMARL's task flattens the (C*C, F) table (benchmarl_task.py)
+            x = x.reshape(b, k, -1)
+        group_td = TensorDict({"observation": torch.as_tensor(x),
                                "action_mask": torch.as_tensor(mask)}, batch_size=[b, k])
         td = TensorDict({self.group: group_td}, batch_size=[b])
         mode = ExplorationType.DETERMINISTIC if self.deterministic else ExplorationType.RANDOM
