@@ -69,7 +69,6 @@ class MaskPPOAgent(Agent):
     name = "sb3-maskppo"
     privileged = False
     obs_mode = "cells"
-    action_mode = "cell"
     max_uavs = 1
 
     def __init__(self, *, tier: str = "smoke", seed: int = 0, device: str = "cpu", threads: int | None = 1,
