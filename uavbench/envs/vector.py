@@ -15,6 +15,7 @@ from ..core.dynamics import BatchedSim
 from ..core.grid import validate_positions
 from ..core.macro import MacroFlight
 from ..core.observe import make_observer
+from ..core.rewards import RewardTracker
 from .config import resolve_scenario
 from .session import hidden_sim
 
@@ -26,7 +27,8 @@ _AUTORESET_NAMES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": Autoreset
 class AoIVectorEnv(VectorEnv):
     """`num_envs` single-UAV copies of the AoI problem, vectorised over the NumPy core.
 
-    Every copy has the observation, reward and episode end of `AoIEnv`. The copies may share
+    Every copy has the observation, reward (`reward=`, a name in `uavbench.REWARDS` or a callable) and
+    episode end of `AoIEnv`. The copies may share
     one sensor map (the keyword arguments of `AoIEnv`) or each have their own (`layouts`: a
     sequence of `num_envs` (N, 2) arrays with the same N, e.g. several tasks of one family).
 
@@ -92,6 +94,7 @@ class AoIVectorEnv(VectorEnv):
         self._observer = make_observer(self._sim, scenario.obs_mode)
         self._macro = MacroFlight(self._sim, scenario.cell_mask) if scenario.action_mode == "cell" else None
         self._n_actions = 4 if self._macro is None else self._macro.n_actions
+        self._reward = RewardTracker(scenario.reward, scenario.params, self.num_envs)
         low, high = self._observer.low_high()
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
         self.single_action_space = spaces.Discrete(self._n_actions)
@@ -125,6 +128,7 @@ class AoIVectorEnv(VectorEnv):
             if not self._started and not mask.all():
                 raise ValueError("the first reset must reset every copy")
         self._sim.reset(mask)
+        self._reward.reset(mask)
         if self._macro is not None:
             self._macro.reset(mask)
         self._pending_reset[:] = False if mask is None else self._pending_reset & ~mask
@@ -157,14 +161,16 @@ class AoIVectorEnv(VectorEnv):
             return self._step_cells(a, resetting)
         if next_step and resetting.any():
             sim.reset(resetting)
+            self._reward.reset(resetting)
         self._actions[:, 0] = a
         result = sim.step(self._actions, validate=False)
-        rewards = result.reward[:, 0].copy()
+        rewards = self._reward(sim, result.reward)[:, 0].copy()
         terminated = result.terminated.copy()
         if next_step and resetting.any():
             # Copies reset at this step ran their first move from t = 0; Gymnasium's next-step
             # convention returns the reset observation instead, so undo that move.
             sim.reset(resetting)
+            self._reward.reset(resetting)
             rewards[resetting] = 0.0
             terminated[resetting] = False
         return self._finish(rewards, terminated, result.out_of_bounds[:, 0])
@@ -176,9 +182,11 @@ class AoIVectorEnv(VectorEnv):
         if resetting is not None and resetting.any():
             sim.reset(resetting)
             macro.reset(resetting)
+            self._reward.reset(resetting)
         self._actions[:, 0] = a
         result = macro.step(self._actions, active=active)
-        rewards = np.where(active, result.reward[:, 0], 0.0)
+        paid = self._reward(sim, result.reward, ended=macro.deciding, dt=result.dt)
+        rewards = np.where(active, paid[:, 0], 0.0)
         terminated = result.terminated & active
         return self._finish(rewards, terminated, np.zeros(self.num_envs, dtype=bool))
 
@@ -200,6 +208,7 @@ class AoIVectorEnv(VectorEnv):
                                    "_episode": terminated.copy()}
             infos["_final_info"] = terminated.copy()
             sim.reset(terminated)
+            self._reward.reset(terminated)
             if self._macro is not None:
                 self._macro.reset(terminated)
             obs = self._observer()[:, 0].copy()

@@ -31,6 +31,7 @@ from ...core.params import SystemParams
 from ...tasks.types import Task
 from ..base import Agent, AgentContext
 from ..checkpoint import TORCH_FILE, CheckpointError, library_versions, load_checkpoint_dir, save_checkpoint_dir
+from ..spec import builtin_preset
 from ..sb3.targets import check_budget, discover_venv, resolve_target, training_summary
 from .candidates import candidate_mask
 from .config import MASKPPO_DEFAULTS, sb3_kwargs
@@ -59,7 +60,7 @@ class MaskPPOAgent(Agent):
     """MaskablePPO (sb3-contrib) with a per-cell pointer policy, flying cell actions (see module doc).
 
     Args:
-      tier: budget tier (informational: the harness hands the budgets; the hyperparameters are one set).
+      tier: budget tier: its preset in specs/sb3-maskppo.toml (smoke: smaller rollouts); the harness hands the budgets.
       seed: seeds the network, SB3's sampling and the env order.
       device: torch device.
       threads: torch threads while training and acting (1: the harness runs on shared cores).
@@ -73,6 +74,8 @@ class MaskPPOAgent(Agent):
 
     def __init__(self, *, tier: str = "smoke", seed: int = 0, device: str = "cpu", threads: int | None = 1,
                  overrides: dict[str, Any] | None = None) -> None:
+        preset = dict(builtin_preset("sb3-maskppo", tier).get("overrides") or {})  # its spec file's tier preset
+        overrides = {**preset, **dict(overrides or {})}
         unknown = sorted(set(overrides or {}) - set(MASKPPO_DEFAULTS))
         if unknown:
             raise ValueError(f"unknown sb3-maskppo override(s) {unknown}; known: {sorted(MASKPPO_DEFAULTS)}")
