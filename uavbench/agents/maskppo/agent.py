@@ -69,6 +69,7 @@ class MaskPPOAgent(Agent):
 
     name = "sb3-maskppo"
     privileged = False
+    training_note = "candidate cut: picks among the 8 occupied cells of largest max-AoI (docs/agents.md)"
     obs_mode = "cells"
     max_uavs = 1
 
