@@ -25,8 +25,9 @@ def main() -> None:
     ap.add_argument("--task", default="FLEET_K2")
     ap.add_argument("--frames", type=int, default=15_000)
     ap.add_argument("--out", required=True)
+    ap.add_argument("--reward", default="paper", help="a name in uavbench.REWARDS (the env reward BenchMARL trains on)")
     args = ap.parse_args()
-    cfg = {"obs_mode": "cells", "action_mode": "cell", "cell_mask": "occupied"}
+    cfg = {"obs_mode": "cells", "action_mode": "cell", "cell_mask": "occupied", "reward": args.reward}
     t0 = time.time()
     exp = make_experiment(args.algo, UavbenchTask[args.task], task_config=cfg, folder=args.out + "_logs",
                           max_frames=args.frames, frames_per_batch=1_500, n_envs=8, minibatch_size=500,
@@ -37,7 +38,7 @@ def main() -> None:
     task_id = UavbenchTask[args.task].get_task(cfg).env_kwargs()["task"]
     js = [float(evaluate(agent, task_id, split="test", index=i, episodes=1, bound=False).mean("J")) for i in range(5)]
     out = {"command": f"PYTHONPATH=. python benchmarks/benchmarl_cells_run.py --algo {args.algo} --task {args.task} "
-                      f"--frames {args.frames} --out {args.out}", "task": task_id, "frames": exp.total_frames,
+                      f"--frames {args.frames} --reward {args.reward} --out {args.out}", "task": task_id, "frames": exp.total_frames,
            "wall_s": round(wall, 1), "J_test": js, "J_test_mean": float(np.mean(js))}
     json.dump(out, open(args.out + ".json", "w"), indent=1)
     print(json.dumps(out))

@@ -117,3 +117,20 @@ def test_the_cost_reward_sums_to_minus_j_times_its_epochs() -> None:
     # J's numerator is J times the epochs within T: all of them, or all but the last (past T)
     assert any(total == pytest.approx(-scale * j * m, rel=1e-9) for m in (steps, steps - 1)), (total, j, steps)
     assert epochs > 0 and reward(info, np.array([False]))[0] <= 0.0
+
+
+def test_the_env_reward_aoi_cost_is_the_agents_cost_reward() -> None:
+    """`reward="aoi_cost"` (uavbench.REWARDS) pays per flight what sb3-maskppo's own cost reward computes."""
+    from uavbench.agents.macro_reward import MacroCost
+
+    task = make_task("uavbench/grid-10x10-v0", "test", 1)
+    env = uavbench.AoIVectorEnv(1, sensor_positions=task.agent_layout, params=task.params, obs_mode="cells",
+                                action_mode="cell", cell_mask="occupied", autoreset_mode="same_step",
+                                reward="aoi_cost")
+    _, info = env.reset()
+    mine = MacroCost(task.params, 1)
+    rng = np.random.default_rng(2)
+    for _ in range(40):
+        _, r, term, _, info = env.step(np.array([rng.choice(np.flatnonzero(info["action_mask"][0]))]))
+        assert r[0] == pytest.approx(float(mine(info.get("final_info", info), term)[0]), rel=1e-6, abs=1e-9)  # float32
+        assert r[0] <= 0.0

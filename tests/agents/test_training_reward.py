@@ -100,7 +100,7 @@ def test_terminal_steps_reset_the_memory_for_the_next_episode():
 def test_an_unknown_mode_is_named():
     with pytest.raises(ValueError, match="train_reward must be one of"):
         TrainingReward("shaped", SystemParams(), 1)
-    assert set(TRAIN_REWARDS) == {"paper", "aoi_drop"} == set(REWARDS.names())
+    assert set(TRAIN_REWARDS) == {"paper", "aoi_drop", "aoi_cost"} == set(REWARDS.names())
 
 
 def test_agents_validate_their_training_reward_and_act_mode():

@@ -120,7 +120,7 @@ def test_a_reward_that_does_not_broadcast_is_a_clear_error():
 
 def test_an_unknown_name_is_a_value_error_listing_the_names():
     for make in (uavbench.parallel_env, uavbench.AoIEnv, uavbench.env):
-        with pytest.raises(ValueError, match="unknown reward 'shaped'; registered rewards: aoi_drop, paper"):
+        with pytest.raises(ValueError, match="unknown reward 'shaped'; registered rewards: aoi_cost, aoi_drop, paper"):
             make(task=TASK, reward="shaped")
     with pytest.raises(ValueError, match="unknown reward"):
         uavbench.AoIVectorEnv(2, task=TASK, reward="shaped")

@@ -62,15 +62,14 @@ class TrainingReward:
         self._fn = REWARDS[self.mode]
         self._prev_avg = np.zeros(n_envs)
         self._prev_max = np.zeros(n_envs)
+        self._prev_cost = np.zeros(n_envs)
 
     def reset(self, mask: NDArray[np.bool_] | None = None) -> None:
         """Forget the previous epoch of every copy (or of the copies in `mask`): AoI zero at t = 0."""
-        if mask is None:
-            self._prev_avg[:] = 0.0
-            self._prev_max[:] = 0.0
-        else:
-            self._prev_avg[mask] = 0.0
-            self._prev_max[mask] = 0.0
+        m = slice(None) if mask is None else mask
+        self._prev_avg[m] = 0.0
+        self._prev_max[m] = 0.0
+        self._prev_cost[m] = 0.0
 
     def __call__(self, env_reward: NDArray[np.floating], info: Mapping[str, Any],
                  terminated: NDArray[np.bool_]) -> NDArray[np.float32]:
@@ -80,11 +79,14 @@ class TrainingReward:
         paper = np.asarray(env_reward, dtype=np.float64).reshape(-1, 1)
         avg = np.asarray(info["avg_aoi"], dtype=np.float64)
         mx = np.asarray(info["max_aoi"], dtype=np.float64)
+        total = np.asarray(info["objective_sum"], dtype=np.float64) if "objective_sum" in info else None
         step = RewardStep(self.params, paper, np.ones(paper.shape, dtype=bool), np.asarray(info["t"], dtype=np.float64),
                           np.asarray(info["dt"], dtype=np.float64), avg, mx, self._prev_avg.copy(),
-                          self._prev_max.copy())
+                          self._prev_max.copy(), None if total is None else total - self._prev_cost)
         reward = evaluate_reward(self._fn, step)[:, 0]
         self._prev_avg[:] = avg
         self._prev_max[:] = mx
+        if total is not None:
+            self._prev_cost[:] = total
         self.reset(np.asarray(terminated, dtype=bool))
         return reward.astype(np.float32)

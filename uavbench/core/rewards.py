@@ -2,7 +2,7 @@
 
     >>> import uavbench
     >>> uavbench.REWARDS.names()
-    ('aoi_drop', 'paper')
+    ('aoi_cost', 'aoi_drop', 'paper')
     >>> env = uavbench.parallel_env(task="uavbench/paper-v0", reward="aoi_drop")
     >>> env = uavbench.parallel_env(task="uavbench/paper-v0", reward=lambda step: -step.avg_aoi)
 
@@ -17,6 +17,10 @@ dynamics, the objective J and every score are the same whatever the reward (docs
 - `"aoi_drop"`: the weighted AoI the epoch's receptions removed, scaled by the time left
   (`uavbench.agents.training_reward` derives it): its undiscounted return is, up to a constant,
   `-J`. The same for every UAV of a copy (a team reward).
+- `"aoi_cost"`: minus the J cost (`eps1 avg + eps2 max`) of the step's epochs, scaled: an episode
+  sums to minus J times its epoch count (exact; m is nearly constant). Read per flight under cell
+  actions its immediate part charges a flight for its duration, where `aoi_drop` pays for what it
+  collects (docs/agents.md, "Library learners on cell actions"). A team reward.
 """
 
 from __future__ import annotations
@@ -57,6 +61,8 @@ class RewardStep:
     """(B,) the mean AoI at the previous epoch (0 after a reset)."""
     prev_max_aoi: NDArray[np.float64]
     """(B,) the largest AoI at the previous epoch (0 after a reset)."""
+    cost: "NDArray[np.float64] | None" = None
+    """(B,) what this step added to J's numerator: `eps1 avg + eps2 max` summed over its epochs within T."""
 
 
 RewardFn = Callable[[RewardStep], Any]
@@ -77,6 +83,14 @@ def aoi_drop_reward(step: RewardStep) -> NDArray[np.float64]:
     horizon = p.horizon_s
     left = np.clip(horizon - step.t, 0.0, None) / horizon
     return (drop / (w1 + w2) * left / AOI_DROP_SCALE_S)[:, None]
+
+
+def aoi_cost_reward(step: RewardStep) -> NDArray[np.float64]:
+    """Minus the J cost of the step's epochs, per copy (B, 1), scaled so that an episode sums to
+    `-10 m J / ((eps1 + eps2) T max_decisions)`: exactly -J times the epoch count m, up to the scale."""
+    p = step.params
+    scale = 10.0 / ((p.weight_avg_aoi + p.weight_max_aoi) * p.horizon_s * p.max_decisions)
+    return (-np.asarray(step.cost) * scale)[:, None]
 
 
 class RewardRegistry(Mapping[str, RewardFn]):
@@ -156,15 +170,18 @@ class RewardTracker:
         """True when the reward is the kernel's own (eq. 14): `__call__` returns the step's reward as is."""
         self._prev_avg = np.zeros(n_envs)
         self._prev_max = np.zeros(n_envs)
+        self._prev_cost = np.zeros(n_envs)
 
     def reset(self, mask: "NDArray[np.bool_] | None" = None) -> None:
         """Forget the previous epoch of every copy (or of those in `mask`)."""
         if mask is None:
             self._prev_avg[:] = 0.0
             self._prev_max[:] = 0.0
+            self._prev_cost[:] = 0.0
         else:
             self._prev_avg[mask] = 0.0
             self._prev_max[mask] = 0.0
+            self._prev_cost[mask] = 0.0
 
     def __call__(self, sim: Any, step_reward: NDArray[np.float64], *, ended: NDArray[np.bool_] | None = None,
                  dt: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
@@ -182,10 +199,12 @@ class RewardTracker:
 
         step = RewardStep(self.params, frozen(step_reward), frozen(sim.ready if ended is None else ended),
                           frozen(sim.t), frozen(sim.dt if dt is None else dt),
-                          frozen(avg), frozen(mx), frozen(self._prev_avg), frozen(self._prev_max))
+                          frozen(avg), frozen(mx), frozen(self._prev_avg), frozen(self._prev_max),
+                          frozen(sim.objective_sum - self._prev_cost))
         out = evaluate_reward(self.fn, step)
         self._prev_avg[:] = avg
         self._prev_max[:] = mx
+        self._prev_cost[:] = sim.objective_sum
         return out
 
 
@@ -194,5 +213,6 @@ DEFAULT_REWARD = "paper"
 REWARDS = RewardRegistry(DEFAULT_REWARD)
 REWARDS.register("paper", paper_reward)
 REWARDS.register("aoi_drop", aoi_drop_reward)
+REWARDS.register("aoi_cost", aoi_cost_reward)
 
 __all__ += ["evaluate_reward", "RewardTracker"]

@@ -53,12 +53,12 @@ _TASK_IDS = {"FLEET_K2": "uavbench/fleet-k2-v0", "FLEET_K4": "uavbench/fleet-k4-
 def default_task_config(name: str) -> dict[str, Any]:
     """The default config of a member: train task 0 of the variant, after its disaster, paper obs."""
     return {"task": _TASK_IDS[name], "split": "train", "index": 0, "phase": "after", "obs_mode": "paper",
-            "action_mode": "step", "cell_mask": "any", "overrides": {}}
+            "action_mode": "step", "cell_mask": "any", "reward": "paper", "overrides": {}}
 
 
 class UavbenchTaskClass(TaskClass):
     """A BenchMARL task over one layout of a uavbench task (config: task, split, index, phase,
-    obs_mode, action_mode ("step" or "cell"), cell_mask, overrides = SystemParams field overrides
+    obs_mode, action_mode ("step" or "cell"), cell_mask, reward (a name in uavbench.REWARDS), overrides = SystemParams field overrides
     such as {"horizon_s": 300.0})."""
 
     def env_kwargs(self) -> dict[str, Any]:
@@ -70,7 +70,7 @@ class UavbenchTaskClass(TaskClass):
                              f"known: {sorted(default_task_config(self.name))}")
         return {"task": cfg["task"], "split": cfg["split"], "index": int(cfg["index"]), "phase": cfg["phase"],
                 "obs_mode": cfg["obs_mode"], "action_mode": cfg["action_mode"], "cell_mask": cfg["cell_mask"],
-                **dict(cfg["overrides"])}
+                "reward": cfg["reward"], **dict(cfg["overrides"])}
 
     def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None,
                     device: Any) -> Callable[[], Any]:
@@ -102,7 +102,7 @@ class UavbenchTaskClass(TaskClass):
         kwargs = self.env_kwargs()
         spec = uavbench.task_spec(kwargs["task"])
         overrides = {k: v for k, v in kwargs.items()
-                     if k not in {"task", "split", "index", "phase", "obs_mode", "action_mode", "cell_mask"}}
+                     if k not in {"task", "split", "index", "phase", "obs_mode", "action_mode", "cell_mask", "reward"}}
         params = spec.params.with_overrides(overrides) if overrides else spec.params
         return spec.n_uavs * params.max_decisions
 

@@ -23,6 +23,7 @@ import numpy as np
 from ..core.dynamics import BatchedSim
 from ..core.macro import MacroFlight
 from ..core.observe import make_observer
+from ..core.rewards import RewardTracker
 from ..envs.config import resolve_scenario
 from ..envs.session import PLACEHOLDER_ACTION
 from ._deps import require
@@ -97,6 +98,7 @@ class BatchedAoIEnv(EnvBase):
         self._sim = BatchedSim([scenario.positions] * b, scenario.params, n_uavs=k, priors=priors)
         self._observer = make_observer(self._sim, scenario.obs_mode)
         self._macro = MacroFlight(self._sim, scenario.cell_mask) if scenario.action_mode == "cell" else None
+        self._reward = RewardTracker(scenario.reward, scenario.params, b)   # reward=: a name in uavbench.REWARDS
         self.n_actions = 4 if self._macro is None else self._macro.n_actions
         self.n_agents = k
         self.agent_names = [f"uav_{i}" for i in range(k)]
@@ -158,6 +160,7 @@ class BatchedAoIEnv(EnvBase):
         if tensordict is not None and "_reset" in tensordict.keys():
             mask = tensordict.get("_reset").reshape(-1).cpu().numpy().astype(bool)
         self._sim.reset(mask)
+        self._reward.reset(mask)
         if self._macro is not None:
             self._macro.reset(mask)
         self._refresh_masks()
@@ -172,13 +175,14 @@ class BatchedAoIEnv(EnvBase):
             raise ValueError(f"('uav', 'action') must have shape (B, K) = {(self._sim.n_envs, self._sim.n_uavs)}, "
                              f"got {actions.shape}")
         if self._macro is not None:
-            reward = self._macro.step(actions, masks=self._masks).reward
+            result = self._macro.step(actions, masks=self._masks)
+            reward = self._reward(self._sim, result.reward, ended=self._macro.deciding, dt=result.dt)
         else:
             if ((actions < 0) | (actions > 3)).any():
                 raise ValueError("('uav', 'action') must hold moves in 0..3 with action_mode='step'")
             if self._sim.needs_reset.any():
                 raise RuntimeError("a copy's episode has ended: reset it (TorchRL's '_reset') before stepping")
-            reward = self._sim.step(actions, validate=False).reward
+            reward = self._reward(self._sim, self._sim.step(actions, validate=False).reward)
         self._refresh_masks()
         return self._observe(reward)
 
