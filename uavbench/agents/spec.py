@@ -26,6 +26,7 @@ from types import MappingProxyType
 from typing import Any, Callable, Mapping
 
 from ..core.macro import ACTION_MODES as _CORE_ACTION_MODES
+from ..core.observe import OBS_MODES as _CORE_OBS_MODES
 from .base import Agent
 
 __all__ = ["AgentSpec", "ACTION_MODES", "OBS_MODES", "SPEC_DIR", "read_spec_file", "spec_file_of", "builtin_preset"]
@@ -33,7 +34,7 @@ __all__ = ["AgentSpec", "ACTION_MODES", "OBS_MODES", "SPEC_DIR", "read_spec_file
 #: How an agent's actions are read: "step" (one of the four moves per decision; another branch adds "cell").
 ACTION_MODES: tuple[str, ...] = _CORE_ACTION_MODES  # "step" (the paper's moves) or "cell" (fly to a cell)
 #: The observations an agent may ask for (`uavbench.core.observe`).
-OBS_MODES: tuple[str, ...] = ("paper", "grid")
+OBS_MODES: tuple[str, ...] = _CORE_OBS_MODES  # "paper", "grid" or "cells" (the per-cell table)
 #: Where the built-in agents' spec files are.
 SPEC_DIR = Path(__file__).resolve().parent / "specs"
 
