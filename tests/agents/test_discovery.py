@@ -59,45 +59,38 @@ def test_bad_configuration_is_a_clear_error() -> None:
         make_agent("tour-replan").adapt(object(), 100)
 
 
-def test_cellpick_explores_a_v1_task_then_fine_tunes_on_the_map_it_found() -> None:
-    """Under discovery the native agent cannot build the task's simulator: it explores first (metered),
-    then fine-tunes on the map found, and acts on that map (its zero-shot belief is the stale one)."""
+def _explore_then_learn(name: str) -> tuple[list, float, float, int]:
+    """`name` (smoke tier) pre-trained on two v1 train tasks, then adapted on a test task: its adapt logs,
+    J before and after, and the adaptation steps used."""
     from uavbench.bench.protocol.budget import EnvFactory
 
     task_id = "uavbench/disaster-severe-v1"
-    agent = make_agent("cellpick", tier="smoke")
+    agent = make_agent(name, tier="smoke")
     train = [make_task(task_id, "train", i) for i in range(2)]
     meter = StepMeter("pretrain", 3_000)
     with metering(meter):
         agent.pretrain(train, EnvFactory(meter, "grid"), 3_000)
     zero_shot = evaluate(agent, task_id, index=0, episodes=1, bound=False).mean("J")
-    task = make_task(task_id, "test", 0)
     meter = StepMeter("adapt", 3_000)
     with metering(meter):
-        logs = agent.adapt(adaptation_env(task, meter, "grid"), 3_000)
-    assert logs[0]["phase"] == "explore" and logs[0]["cells_unsensed"] == 0
-    assert len(logs) > 1 and meter.used <= 3_000  # fine-tuning iterations after the sweep, within the budget
+        logs = agent.adapt(adaptation_env(make_task(task_id, "test", 0), meter, "grid"), 3_000)
     after = evaluate(agent, task_id, index=0, episodes=1, bound=False).mean("J")
+    return logs, zero_shot, after, meter.used
+
+
+def test_cellpick_explores_a_v1_task_then_fine_tunes_on_the_map_it_found() -> None:
+    """Under discovery the native agent cannot build the task's simulator: it explores first (metered),
+    then fine-tunes on the map found, and acts on that map (its zero-shot belief is the stale one)."""
+    logs, zero_shot, after, used = _explore_then_learn("cellpick")
+    assert logs[0]["phase"] == "explore" and logs[0]["cells_unsensed"] == 0
+    assert len(logs) > 1 and used <= 3_000  # fine-tuning iterations after the sweep, within the budget
     assert after < 0.8 * zero_shot  # the map found, not the stale belief
 
 
 def test_mldrl_cell_explores_a_v1_task_then_runs_its_inner_rule_on_the_map_it_found() -> None:
     """mldrl-cell adapts as cellpick does under discovery: the sweep first, then the inner update rule
     (from the meta-parameters) on the map found; its act reads that map, not the stale belief."""
-    from uavbench.bench.protocol.budget import EnvFactory
-
-    task_id = "uavbench/disaster-severe-v1"
-    agent = make_agent("mldrl-cell", tier="smoke")
-    train = [make_task(task_id, "train", i) for i in range(2)]
-    meter = StepMeter("pretrain", 3_000)
-    with metering(meter):
-        agent.pretrain(train, EnvFactory(meter, "grid"), 3_000)
-    zero_shot = evaluate(agent, task_id, index=0, episodes=1, bound=False).mean("J")
-    task = make_task(task_id, "test", 0)
-    meter = StepMeter("adapt", 3_000)
-    with metering(meter):
-        logs = agent.adapt(adaptation_env(task, meter, "grid"), 3_000)
+    logs, zero_shot, after, used = _explore_then_learn("mldrl-cell")
     assert logs[0]["phase"] == "explore" and logs[0]["cells_unsensed"] == 0
-    assert len(logs) > 1 and meter.used <= 3_000  # inner-rule batches after the sweep, within the budget
-    after = evaluate(agent, task_id, index=0, episodes=1, bound=False).mean("J")
+    assert len(logs) > 1 and used <= 3_000  # inner-rule batches after the sweep, within the budget
     assert after < 0.95 * zero_shot  # smoke-tier meta-parameters: weaker than cellpick's, on the map found

@@ -207,24 +207,35 @@ def _write_grid_obs(t, gen_time, cell_sensors, count, uav_cell, horizon, out):
 def _write_grid_obs_belief(t, gen_time, belief_cell, uav_cell, horizon, out):
     """Fill out (B, K, 6, J) as `_write_grid_obs`, each sensor counted in its believed cell (none when lost)."""
     n_envs, n_cells = out.shape[0], out.shape[3]
-    n_sensors = belief_cell.shape[1]
     inv_t = 1.0 / horizon
     total = np.zeros(n_cells)
     top = np.zeros(n_cells)
     count = np.zeros(n_cells)
     for b in range(n_envs):
-        total[:] = 0.0
-        top[:] = 0.0
-        count[:] = 0.0
-        for i in range(n_sensors):
-            j = belief_cell[b, i]
-            if j < n_cells:
-                age = (t[b] - gen_time[b, i]) * inv_t
-                total[j] += age
-                count[j] += 1.0
-                if age > top[j]:
-                    top[j] = age
+        _believed_cell_ages(b, t, gen_time, belief_cell, inv_t, total, top, count)
         _fill_copy(out, b, total, top, count, max(horizon - t[b], 0.0) * inv_t, uav_cell)
+
+
+@njit(cache=True, nogil=True)
+def _believed_cell_ages(b, t, gen_time, belief_cell, inv_t, total, top, count):
+    """Copy `b`'s AoI (in horizons) per believed cell: `total`, `top` (largest) and `count` of its sensors,
+    overwritten; returns the largest AoI of all. Lost sensors (cell J) count nowhere."""
+    n_cells = total.shape[0]
+    total[:] = 0.0
+    top[:] = 0.0
+    count[:] = 0.0
+    oldest = 0.0
+    for i in range(belief_cell.shape[1]):
+        j = belief_cell[b, i]
+        if j < n_cells:
+            age = (t[b] - gen_time[b, i]) * inv_t
+            total[j] += age
+            count[j] += 1.0
+            if age > top[j]:
+                top[j] = age
+            if age > oldest:
+                oldest = age
+    return oldest
 
 
 class CellObserver:
@@ -269,20 +280,7 @@ def _write_cell_obs(t, gen_time, belief_cell, uav_cell, horizon, move_time, c, o
     top = np.zeros(n_cells)
     count = np.zeros(n_cells)
     for b in range(n_envs):
-        total[:] = 0.0
-        top[:] = 0.0
-        count[:] = 0.0
-        oldest = 0.0
-        for i in range(n_sensors):
-            j = belief_cell[b, i]
-            if j < n_cells:
-                age = (t[b] - gen_time[b, i]) * inv_t
-                total[j] += age
-                count[j] += 1.0
-                if age > top[j]:
-                    top[j] = age
-                if age > oldest:
-                    oldest = age
+        oldest = _believed_cell_ages(b, t, gen_time, belief_cell, inv_t, total, top, count)
         left = max(horizon - t[b], 0.0)
         for k in range(n_uavs):
             uc, ur = uav_cell[b, k] % c, uav_cell[b, k] // c
