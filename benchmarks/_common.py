@@ -1,8 +1,9 @@
-"""What the benchmark scripts share: one thread per numeric library, and pinning to one core.
+"""What the throughput cases and the experiments share: one thread per numeric library, pinning to one core.
 
-Importing this module sets OMP/MKL/OpenBLAS/Numba to one thread (unless already set), so a script
-must import it before numpy, torch or numba. The scripts run as `python benchmarks/<script>.py`,
-which puts this directory on sys.path: `from _common import pin_to_one_core`.
+Importing this module sets OMP/MKL/OpenBLAS/Numba to one thread (unless already set), so a module
+must import it before numpy, torch or numba: `from benchmarks._common import pin_to_one_core` first
+(`python -m benchmarks.throughput` and `python -m benchmarks.experiments.<name>` run from the
+repository root, which puts `benchmarks` on the path).
 """
 
 from __future__ import annotations

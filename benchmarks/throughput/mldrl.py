@@ -1,7 +1,7 @@
 """Training throughput of MLDRL on this machine, the time per meta-iteration and its breakdown.
 
-    python benchmarks/train_throughput.py [--task uavbench/paper-v0] [--I 4] [--W 4] [--iters 2]
-        [--threads 1] [--horizon SECONDS] [--inner-lr 0.1] [--no-codec] [--out benchmarks/results/mldrl.md]
+    python -m benchmarks.throughput mldrl [--task uavbench/paper-v0] [--I 4] [--W 4] [--iters 2]
+        [--threads 1] [--horizon SECONDS] [--inner-lr 0.1] [--no-codec] [--out-dir benchmarks/results]
 
 Runs `--warmup` + `--iters` meta-iterations of Algorithm 1 (full episodes unless `--horizon`
 shortens them) on the task family's train layouts and times every part: the rollouts (simulator
@@ -19,12 +19,11 @@ from __future__ import annotations
 
 import os
 
-import _common  # noqa: F401  # sets the single-thread env first
+import benchmarks._common  # noqa: F401  # sets the single-thread env first
 
 import argparse
 import platform
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -75,8 +74,7 @@ def _rollout_rates(task_id: str, params, hidden: int, steps: int, torch) -> tupl
     return sim / steps, net / steps
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--task", default="uavbench/paper-v0")
     ap.add_argument("--I", type=int, default=4, help="tasks per meta-iteration")
     ap.add_argument("--W", type=int, default=4, help="trajectories per task")
@@ -96,8 +94,10 @@ def main() -> None:
     ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
                     help="time the parts in process CPU time (robust on a shared machine, = wall time on an idle core "
                          "when single-threaded) or wall time")
-    ap.add_argument("--out", type=Path, default=None, help="also write the markdown here")
-    args = ap.parse_args()
+
+
+def run(args: argparse.Namespace) -> str:
+    """The markdown report of this measurement."""
 
     import torch
 
@@ -216,13 +216,5 @@ def main() -> None:
                   f"on {os.cpu_count()} cores (other processes share the machine when it exceeds the threads used)."]
     except OSError:
         pass
-    text = "\n".join(lines) + "\n"
     print()
-    print(text)
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text)
-
-
-if __name__ == "__main__":
-    main()
+    return "\n".join(lines)

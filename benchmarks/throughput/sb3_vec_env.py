@@ -1,7 +1,7 @@
 """Training throughput of SB3 PPO on uavbench: our batched VecEnv adaptor against SB3's DummyVecEnv.
 
-    PYTHONPATH=. python benchmarks/sb3_throughput.py [--task uavbench/density-n40-v0] [--steps 8192]
-                                                      [--repeats 3] [--out benchmarks/results/sb3_throughput.md]
+    python -m benchmarks.throughput sb3 [--task uavbench/density-n40-v0] [--steps 8192]
+                                        [--repeats 3] [--out-dir benchmarks/results]
 
 One process, one torch thread, pinned to one core; the two envs are measured alternately
 `--repeats` times and the medians reported. Three columns per env:
@@ -17,12 +17,11 @@ from __future__ import annotations
 
 import os
 
-from _common import emit_table, pin_to_one_core  # sets the single-thread env first
+from benchmarks._common import pin_to_one_core  # sets the single-thread env first
 
 import argparse
 import platform
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -67,14 +66,15 @@ def ppo_rates(env, steps: int, seed: int = 0) -> tuple[float, float]:
     return collect, learn
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", default="uavbench/density-n40-v0", help="task variant (its train layouts)")
     parser.add_argument("--steps", type=int, default=8192, help="env steps of the end-to-end PPO run")
     parser.add_argument("--seconds", type=float, default=2.0, help="measuring time of the env-only rows")
     parser.add_argument("--repeats", type=int, default=3, help="interleaved repetitions; the table shows medians")
-    parser.add_argument("--out", type=Path, default=None, help="also write the markdown table here")
-    args = parser.parse_args()
+
+
+def run(args: argparse.Namespace) -> str:
+    """The markdown table of this measurement."""
 
     pinning = pin_to_one_core()
     import stable_baselines3
@@ -109,8 +109,4 @@ def main() -> None:
         "|---|---:|---:|---:|",
     ]
     lines += [f"| {n} | {a:,.0f} | {b:,.0f} | {c:,.0f} |" for n, a, b, c in rows]
-    emit_table("\n".join(lines), args.out)
-
-
-if __name__ == "__main__":
-    main()
+    return "\n".join(lines)

@@ -1,7 +1,7 @@
 """Agent-steps per second of the batched TorchRL env against TorchRL's `PettingZooWrapper`, same run.
 
-    python benchmarks/torchrl_throughput.py [--task uavbench/fleet-k2-v0] [--num-envs 256] [--seconds 12]
-        [--rounds 3] [--out benchmarks/results/torchrl_throughput.md]
+    python -m benchmarks.throughput torchrl [--task uavbench/fleet-k2-v0] [--num-envs 256] [--seconds 12]
+        [--rounds 3] [--out-dir benchmarks/results]
 
 Both sides are TorchRL envs stepped the way TorchRL's collectors step them (`rand_action`, then
 `step_and_maybe_reset`, which resets finished copies), with random actions within the masks, in one
@@ -17,12 +17,11 @@ from __future__ import annotations
 
 import os
 
-from _common import emit_table, pin_to_one_core  # sets the single-thread env first
+from benchmarks._common import pin_to_one_core  # sets the single-thread env first
 
 import argparse
 import platform
 import time
-from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
@@ -56,14 +55,15 @@ def torchrl_stepper(env: Any, n_agents: int, moves_of: Callable[[], int]) -> Cal
     return step
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", default="uavbench/fleet-k2-v0")
     parser.add_argument("--num-envs", type=int, default=256)
     parser.add_argument("--seconds", type=float, default=12.0, help="per row, over all rounds")
     parser.add_argument("--rounds", type=int, default=3)
-    parser.add_argument("--out", type=Path, default=None)
-    args = parser.parse_args()
+
+
+def run(args: argparse.Namespace) -> str:
+    """The markdown table of this measurement."""
     pinning = pin_to_one_core()
 
     import torch
@@ -108,8 +108,4 @@ def main() -> None:
         ratio = float(np.median(rates[:, i, 0] / rates[:, base, 0]))
         lines.append(f"| {mode} | {name} | {np.median(rates[:, i, 0]):,.0f} | {ratio:,.1f} | "
                      f"{np.median(rates[:, i, 1]):,.0f} |")
-    emit_table("\n".join(lines), args.out)
-
-
-if __name__ == "__main__":
-    main()
+    return "\n".join(lines)

@@ -1,7 +1,7 @@
 """Training throughput of the CNN over the grid against the paper's MLP: MLDRL and SB3 PPO, one core.
 
-    PYTHONPATH=. python benchmarks/cnn_throughput.py [--task uavbench/paper-v0] [--I 2] [--W 2]
-        [--ppo-steps 4096] [--repeats 2] [--out benchmarks/results/cnn_throughput.md]
+    python -m benchmarks.throughput cnn [--task uavbench/paper-v0] [--I 2] [--W 2]
+        [--ppo-steps 4096] [--repeats 2] [--out-dir benchmarks/results]
 
 MLDRL: one meta-iteration (full episodes, `--I` tasks x `--W` trajectories, second order, the
 default hyperparameters and 512 hidden units) after an untimed warm-up one, per network, with the
@@ -17,13 +17,12 @@ from __future__ import annotations
 
 import os
 
-from _common import emit_table, pin_to_one_core  # sets the single-thread env first
+from benchmarks._common import pin_to_one_core  # sets the single-thread env first
 
 import argparse
 import platform
 import statistics
 import time
-from pathlib import Path
 
 NETWORKS = ("mlp", "cnn")
 
@@ -61,16 +60,17 @@ def ppo_rate(task: str, network: str, steps: int) -> float:
     return summary["steps"] / (time.process_time() - start)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", default="uavbench/paper-v0")
     parser.add_argument("--I", type=int, default=2, help="MLDRL tasks per meta-iteration")
     parser.add_argument("--W", type=int, default=2, help="MLDRL trajectories per task")
     parser.add_argument("--ppo-steps", type=int, default=4096, help="env steps of the PPO pre-training")
     parser.add_argument("--repeats", type=int, default=2, help="alternated repetitions; the table shows medians")
     parser.add_argument("--skip", choices=("mldrl", "ppo"), default=None, help="leave one of the two out")
-    parser.add_argument("--out", type=Path, default=None, help="also write the markdown table here")
-    args = parser.parse_args()
+
+
+def run(args: argparse.Namespace) -> str:
+    """The markdown table of this measurement."""
 
     pinning = pin_to_one_core()
     import torch
@@ -116,8 +116,4 @@ def main() -> None:
         lines += ["", f"Load average at the end (1/5/15 min): {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f}."]
     except OSError:
         pass
-    emit_table("\n".join(lines), args.out)
-
-
-if __name__ == "__main__":
-    main()
+    return "\n".join(lines)

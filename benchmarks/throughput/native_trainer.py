@@ -1,7 +1,7 @@
 """Training throughput of the native batched trainer against SB3 PPO, measured in the same run.
 
-    PYTHONPATH=. python benchmarks/native_trainer.py [--task uavbench/paper-v0] [--threads 2]
-        [--iterations 3] [--repeats 3] [--out benchmarks/results/native_trainer.md]
+    python -m benchmarks.throughput native-trainer [--task uavbench/paper-v0] [--threads 2]
+        [--iterations 3] [--repeats 3] [--out-dir benchmarks/results]
 
 End-to-end training (rollouts + updates), in env steps per second (one UAV decision of one copy),
 on the pre-disaster layouts of the task's train tasks, `--threads` torch threads (2: the two cores
@@ -20,12 +20,11 @@ from __future__ import annotations
 
 import os
 
-from _common import emit_table  # sets the single-thread env first
+import benchmarks._common  # noqa: F401  # sets the single-thread env first
 
 import argparse
 import platform
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -71,15 +70,16 @@ def sb3_rate(layouts, params, steps: int, seed: int = 0) -> float:
     return total / (time.perf_counter() - start)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", default="uavbench/paper-v0", help="task variant (its train layouts)")
     parser.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
     parser.add_argument("--iterations", type=int, default=3, help="timed native iterations (64 episodes each)")
     parser.add_argument("--sb3-steps", type=int, default=16384, help="env steps of the timed SB3 PPO run")
     parser.add_argument("--repeats", type=int, default=3, help="interleaved repetitions; the table shows medians")
-    parser.add_argument("--out", type=Path, default=None, help="also write the markdown table here")
-    args = parser.parse_args()
+
+
+def run(args: argparse.Namespace) -> str:
+    """The markdown table of this measurement."""
 
     import stable_baselines3
     import torch
@@ -115,8 +115,4 @@ def main() -> None:
     for name, values in samples.items():
         v = np.array(values)
         lines.append(f"| {name} | {np.median(v):,.0f} | {np.median(v / sb3):.1f} |")
-    emit_table("\n".join(lines), args.out)
-
-
-if __name__ == "__main__":
-    main()
+    return "\n".join(lines)

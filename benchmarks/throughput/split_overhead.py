@@ -1,7 +1,7 @@
 """What the split evaluation costs: an agent evaluated in the harness's process vs. in a sandboxed one.
 
-    python benchmarks/split_overhead.py [--agent examples/nearest_stale_agent.py:NearestStaleAgent]
-                                        [--task uavbench/paper-v0] [--tier smoke] [--repeats 5] [--out FILE]
+    python -m benchmarks.throughput split-overhead [--agent examples/nearest_stale_agent.py:NearestStaleAgent]
+                                        [--task uavbench/paper-v0] [--tier smoke] [--repeats 5] [--out-dir DIR]
 
 Both sides run the same agent on the same test task with the same seed: `LocalHost.evaluate`
 (the agent in this process) and `RemoteHost.evaluate` (the agent in a sandboxed child, one
@@ -12,7 +12,7 @@ step, and the protocol's whole cell both ways (`timings.eval_s` of the records).
 
 from __future__ import annotations
 
-from _common import emit_table  # sets the single-thread env first
+import benchmarks._common  # noqa: F401  # sets the single-thread env first
 
 import argparse
 import os
@@ -39,11 +39,11 @@ def _cpu_s(pid: int | None) -> float:
     return total
 
 
-def _time_evaluations(host, task: str, tier, repeats: int) -> tuple[list[float], float, object]:
+def _time_evaluations(host, agent: str, task: str, tier, repeats: int) -> tuple[list[float], float, object]:
     """Wall seconds of each of `repeats` evaluations, CPU seconds of them all (both processes), the last result."""
     from uavbench.bench.results.records import eval_seed
 
-    host.build(_job(ARGS.agent, task, tier.name), 1)
+    host.build(_job(agent, task, tier.name), 1)
     assert host.pretrain(task, tier.pretrain_steps, None) is None
     host.fork(True)
     host.begin_cell(task, 0, None)
@@ -57,7 +57,17 @@ def _time_evaluations(host, task: str, tier, repeats: int) -> tuple[list[float],
     return times, _cpu_s(pid) - cpu0, result
 
 
-def main() -> None:
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--agent", default="examples/nearest_stale_agent.py:NearestStaleAgent")
+    parser.add_argument("--task", default="uavbench/paper-v0")
+    parser.add_argument("--tier", default="smoke")
+    parser.add_argument("--repeats", type=int, default=5)
+
+
+def run(args: argparse.Namespace) -> str:
+    """The markdown table of this measurement."""
+    if args.agent.rpartition(":")[0].endswith(".py"):
+        args.agent = f"{Path(args.agent.rpartition(':')[0]).resolve()}:{args.agent.rpartition(':')[2]}"
     from uavbench.bench.protocol.host import LocalHost
     from uavbench.bench.execution.run import run_protocol
     from uavbench.bench.submission.remote import RemoteHost
@@ -65,26 +75,26 @@ def main() -> None:
     from uavbench.bench.submission.split import run_split
     from uavbench.bench.protocol.tiers import get_tier
 
-    tier = get_tier(ARGS.tier)
-    local_t, local_cpu, local_res = _time_evaluations(LocalHost(), ARGS.task, tier, ARGS.repeats)
+    tier = get_tier(args.tier)
+    local_t, local_cpu, local_res = _time_evaluations(LocalHost(), args.agent, args.task, tier, args.repeats)
     with tempfile.TemporaryDirectory() as tmp:
         limits = Limits(timeout_s=3600)
         remote = RemoteHost(spawn_sandboxed(Path(tmp) / "run", limits), timeout_s=3600,
                             wall_deadline=time.monotonic() + 3600, wall_s=3600)
         remote.start()
         try:
-            remote_t, remote_cpu, remote_res = _time_evaluations(remote, ARGS.task, tier, ARGS.repeats)
+            remote_t, remote_cpu, remote_res = _time_evaluations(remote, args.agent, args.task, tier, args.repeats)
         finally:
             remote.close()
         identical = all(np.array_equal(getattr(local_res, m), getattr(remote_res, m))
                         for m in ("J", "time_avg_aoi", "time_max_aoi", "moves", "oob_moves", "epochs"))
         steps = int(local_res.epochs.max())  # steps of the batch: one round trip each
-        cell_local = run_protocol([ARGS.agent], [ARGS.task], tier.name, store=Path(tmp) / "s.sqlite",
+        cell_local = run_protocol([args.agent], [args.task], tier.name, store=Path(tmp) / "s.sqlite",
                                   executor="inline", progress=False)[0]
-        cell_split = run_split(ARGS.agent, [ARGS.task], tier.name, run_dir=Path(tmp) / "run2", limits=limits,
+        cell_split = run_split(args.agent, [args.task], tier.name, run_dir=Path(tmp) / "run2", limits=limits,
                                run_timeout_s=3600).records[0]
     lm, rm = statistics.median(local_t), statistics.median(remote_t)
-    lc, rc = local_cpu / ARGS.repeats, remote_cpu / ARGS.repeats
+    lc, rc = local_cpu / args.repeats, remote_cpu / args.repeats
     rows = [
         "| path | wall s per evaluation (median) | CPU s per evaluation (both processes) | steps | wall us per step "
         "| CPU us per step | cell eval_s | cell wall_s |",
@@ -94,21 +104,8 @@ def main() -> None:
         f"| split (sandboxed agent) | {rm:.3f} | {rc:.3f} | {steps} | {1e6 * rm / steps:.0f} | "
         f"{1e6 * rc / steps:.0f} | {cell_split['timings']['eval_s']:.2f} | {cell_split['wall_s']:.2f} |",
     ]
-    table = (f"Split evaluation overhead: {ARGS.agent} on {ARGS.task}, tier {tier.name} "
-             f"(E = {tier.eval_episodes}), {ARGS.repeats} evaluations each; bit-identical: {identical}; "
+    table = (f"Split evaluation overhead: {args.agent} on {args.task}, tier {tier.name} "
+             f"(E = {tier.eval_episodes}), {args.repeats} evaluations each; bit-identical: {identical}; "
              f"overhead {rm - lm:+.3f} s wall per evaluation = {1e6 * (rm - lm) / steps:.0f} us per step "
              f"({100 * (rm - lm) / lm:+.0f} %), {1e6 * (rc - lc) / steps:.0f} us of CPU per step\n\n" + "\n".join(rows))
-    emit_table(table, ARGS.out)
-
-
-if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--agent", default="examples/nearest_stale_agent.py:NearestStaleAgent")
-    parser.add_argument("--task", default="uavbench/paper-v0")
-    parser.add_argument("--tier", default="smoke")
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--out", type=Path, default=None)
-    ARGS = parser.parse_args()
-    if ARGS.agent.rpartition(":")[0].endswith(".py"):
-        ARGS.agent = f"{Path(ARGS.agent.rpartition(':')[0]).resolve()}:{ARGS.agent.rpartition(':')[2]}"
-    main()
+    return table

@@ -1,6 +1,6 @@
 """Env-steps per second of every uavbench face, against PettingZoo MPE `simple_spread` (v4, or v3 on older mpe2).
 
-    python benchmarks/env_throughput.py [--seconds 5] [--rounds 5] [--out benchmarks/results/env_throughput.md]
+    python -m benchmarks.throughput env [--seconds 5] [--rounds 5] [--out-dir benchmarks/results]
 
 Runs in one process pinned to one core, with random actions, in one run so that the ratios
 against the peer are measured under the same conditions. The rows are measured in `--rounds`
@@ -16,12 +16,11 @@ from __future__ import annotations
 
 import os
 
-from _common import emit_table, pin_to_one_core  # sets the single-thread env first
+from benchmarks._common import pin_to_one_core  # sets the single-thread env first
 
 import argparse
 import platform
 import time
-from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
@@ -128,15 +127,16 @@ def batched_stepper(n_envs: int, rng) -> Callable[[], int]:
     return step
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seconds", type=float, default=5.0, help="measuring time per row, over all rounds")
     parser.add_argument("--rounds", type=int, default=5, help="interleaved measuring rounds (medians are reported)")
     parser.add_argument("--batch-sizes", type=int, nargs="+", default=[1, 64, 1024, 8192])
-    parser.add_argument("--out", type=Path, default=None, help="also write the markdown table here")
-    args = parser.parse_args()
+
+
+def run(args: argparse.Namespace) -> str:
+    """The markdown table of this measurement."""
     if args.rounds < 1 or not args.seconds > 0:
-        parser.error(f"--rounds must be >= 1 and --seconds > 0, got {args.rounds} and {args.seconds}")
+        raise SystemExit(f"--rounds must be >= 1 and --seconds > 0, got {args.rounds} and {args.seconds}")
 
     pinning = pin_to_one_core()
     rng = np.random.default_rng(0)
@@ -176,8 +176,4 @@ def main() -> None:
     ]
     for name, value, ratio, low, high in rows:
         lines.append(f"| {name} | {value:,.0f} | {ratio:,.1f} | {low:,.1f} - {high:,.1f} |")
-    emit_table("\n".join(lines), args.out)
-
-
-if __name__ == "__main__":
-    main()
+    return "\n".join(lines)
