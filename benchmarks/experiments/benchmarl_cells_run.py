@@ -1,6 +1,6 @@
 """One BenchMARL run (MAPPO or IPPO) on a fleet task with cell actions over the flattened per-cell table.
 
-    PYTHONPATH=. python benchmarks/benchmarl_cells_run.py --algo mappo --task FLEET_K2 --frames 15000 \\
+    python -m benchmarks.experiments.benchmarl_cells_run --algo mappo --task FLEET_K2 --frames 15000 \\
         --out benchmarks/results/benchmarl_cells_mappo_k2
 
 BenchMARL logs `uavbench/J` of its training episodes per iteration (csv under <out>/logs); this
@@ -37,7 +37,7 @@ def main() -> None:
     agent = load_policy(save_policy(exp, args.out + "_policy"))
     task_id = UavbenchTask[args.task].get_task(cfg).env_kwargs()["task"]
     js = [float(evaluate(agent, task_id, split="test", index=i, episodes=1, bound=False).mean("J")) for i in range(5)]
-    out = {"command": f"PYTHONPATH=. python benchmarks/benchmarl_cells_run.py --algo {args.algo} --task {args.task} "
+    out = {"command": f"python -m benchmarks.experiments.benchmarl_cells_run --algo {args.algo} --task {args.task} "
                       f"--frames {args.frames} --reward {args.reward} --out {args.out}", "task": task_id, "frames": exp.total_frames,
            "wall_s": round(wall, 1), "J_test": js, "J_test_mean": float(np.mean(js))}
     json.dump(out, open(args.out + ".json", "w"), indent=1)

@@ -1,6 +1,6 @@
 """Disasters that must be discovered: zero-shot J, final J and the adaptation gain of every agent, per variant.
 
-    PYTHONPATH=. python benchmarks/discovery_table.py [--store leaderboards] [--protocol uavbench-protocol-v1]
+    python -m benchmarks.experiments.discovery_table [--store leaderboards] [--protocol uavbench-protocol-v1]
         [--tier standard] [--out benchmarks/results/discovery_standard.md]
 
 For each agent and v1 variant (the "discover" information model, docs/model.md): the mean over

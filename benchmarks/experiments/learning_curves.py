@@ -1,11 +1,11 @@
 """Learning curves of the learned references on a task family: J on held-out test tasks against env steps.
 
-    PYTHONPATH=. python benchmarks/learning_curves.py --agent cellpick [--task uavbench/paper-v0]
+    python -m benchmarks.experiments.learning_curves --agent cellpick [--task uavbench/paper-v0]
         [--tier standard] [--steps 10000000] [--every 250000] [--seed 0] [--threads 1]
         [--csv leaderboards/paper/curves/cellpick.csv] [--state leaderboards/paper/curves/state/cellpick]
-    PYTHONPATH=. python benchmarks/learning_curves.py --agent mldrl --tier paper --steps 20000000 \\
+    python -m benchmarks.experiments.learning_curves --agent mldrl --tier paper --steps 20000000 \\
         --state leaderboards/paper/curves/state/mldrl
-    PYTHONPATH=. python benchmarks/learning_curves.py --plot leaderboards/paper/curves/*.csv \\
+    python -m benchmarks.experiments.learning_curves --plot leaderboards/paper/curves/*.csv \\
         --png leaderboards/paper/learning_curves.png --summary benchmarks/results/learning_curves.md
 
 Pre-trains the agent as `pretrain` does (the `--tier` preset: copies per iteration, MLDRL's I and
@@ -32,7 +32,7 @@ over its last doubling of steps, with a 95 % CI; "still falling" when the whole 
 
 from __future__ import annotations
 
-from _common import emit_table  # sets the single-thread env first (import before numpy)
+from benchmarks._common import emit_table  # sets the single-thread env first (import before numpy)
 
 import argparse
 import csv

@@ -1,6 +1,6 @@
 """Learning curve of sb3-maskppo's learner on paper-v0: J of the deterministic policy vs simulator moves.
 
-    PYTHONPATH=. python benchmarks/maskppo_curve.py --moves 300000 --every 25000 --out benchmarks/results/maskppo_curve
+    python -m benchmarks.experiments.maskppo_curve --moves 300000 --every 25000 --out benchmarks/results/maskppo_curve
 
 Trains sb3-contrib MaskablePPO with the per-cell pointer policy on the train tasks' pre-disaster
 layouts (what `sb3-maskppo` pre-trains on), and every `--every` moves flies the current argmax
@@ -95,7 +95,7 @@ def main() -> None:
                  "J_train_recent": float(np.mean(cb.train_j[-16:])) if cb.train_j else None,
                  "wall_s": round(time.time() - t0, 1)})
     print(json.dumps(rows[-1]), flush=True)
-    meta = {"command": "PYTHONPATH=. python benchmarks/maskppo_curve.py " + " ".join(
+    meta = {"command": "python -m benchmarks.experiments.maskppo_curve " + " ".join(
         f"--{k} {v}" for k, v in vars(args).items() if k != "set") + "".join(f" --set {x}" for x in args.set), "config": cfg, "task": args.task, "seed": args.seed,
         "tests": [f"{t.task_id}:test:{t.index}" for t in tests], "rows": rows}
     with open(args.out + ".json", "w") as f:

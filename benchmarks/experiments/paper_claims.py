@@ -1,6 +1,6 @@
 """Does MLDRL adapt faster than the transfer baselines? The paper's claim, read off the harness's records.
 
-    PYTHONPATH=. python benchmarks/paper_claims.py [--store runs/results.sqlite] [--family paper]
+    python -m benchmarks.experiments.paper_claims [--store runs/results.sqlite] [--family paper]
         [--tier standard] [--protocol uavbench-protocol-v0] [--out benchmarks/results/paper_claims_paper_standard.md]
 
 `--protocol uavbench-protocol-v1` reads the runs on the v1 ("discover") tasks, where a disaster must be

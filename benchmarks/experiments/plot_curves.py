@@ -1,6 +1,7 @@
-"""Plot learning curves written by benchmarks/maskppo_curve.py (J vs simulator moves) with reference lines.
+"""Plot learning curves written by benchmarks.experiments.maskppo_curve (J vs simulator moves) with reference lines.
 
-    PYTHONPATH=. python benchmarks/plot_curves.py benchmarks/results/maskppo_curve_paper.json --out benchmarks/results/maskppo_curve_paper.png
+    python -m benchmarks.experiments.plot_curves benchmarks/results/maskppo_curve_paper.json \\
+        --out benchmarks/results/maskppo_curve_paper.png
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("curves", nargs="+", help="JSON files of maskppo_curve.py")
+    ap.add_argument("curves", nargs="+", help="JSON files of benchmarks.experiments.maskppo_curve")
     ap.add_argument("--out", required=True)
     ap.add_argument("--ref", action="append", default=[], help="NAME=J: a horizontal reference line")
     args = ap.parse_args()

@@ -1,6 +1,6 @@
 """One family's leaderboard computed twice, by the local process pool and by a Ray cluster: same J?
 
-    PYTHONPATH=. python benchmarks/ray_parity.py [--family grid] [--tier smoke] [--workers 2]
+    python -m benchmarks.experiments.ray_parity [--family grid] [--tier smoke] [--workers 2]
         [--agents tour greedy-max-aoi random cellpick ppo] [--address HOST:6379]
         [--out leaderboards/ray_parity.md] [--leaderboards DIR]
 
@@ -14,7 +14,7 @@ Exit status 1 when any cell differs. Docs: docs/protocol.md, "Executors".
 
 from __future__ import annotations
 
-from _common import emit_table  # sets the single-thread env first
+from benchmarks._common import emit_table  # sets the single-thread env first
 
 import argparse
 import tempfile
@@ -64,8 +64,8 @@ def main() -> None:
             render_leaderboard(list(ray.values()), args.leaderboards)
     cells = sorted(set(local) | set(ray))
     lines = [f"# Local pool against Ray: the `{args.family}` family, tier `{args.tier}`", "",
-             f"`python benchmarks/ray_parity.py --family {args.family} --tier {args.tier} --workers {args.workers} "
-             f"--agents {' '.join(args.agents)}`: {len(cells)} cells; local pool {local_s:.0f} s, Ray "
+             f"`python -m benchmarks.experiments.ray_parity --family {args.family} --tier {args.tier} "
+             f"--workers {args.workers} --agents {' '.join(args.agents)}`: {len(cells)} cells; local pool {local_s:.0f} s, Ray "
              f"{'at ' + args.address if args.address else '(local instance)'} {ray_s:.0f} s, "
              f"{args.workers} workers each.", "",
              "| agent | variant | test task | seed | status (local / Ray) | J local | J Ray | same |",

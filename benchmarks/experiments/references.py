@@ -6,8 +6,8 @@ certified lower bound on J (uavbench.agents.bounds) and reports, averaged over t
 J, the time-averaged average and maximum AoI, and each agent's optimality gap
 (J_agent - J_bound) / J_bound (the mean over tasks of the per-task gaps).
 
-    python benchmarks/references.py --out benchmarks/references.md            # the README table
-    python benchmarks/references.py --tasks uavbench/fleet-k2-v0 --n-tasks 3  # any variants
+    python -m benchmarks.experiments.references --out benchmarks/results/references.md    # the table of docs/results.md
+    python -m benchmarks.experiments.references --tasks uavbench/fleet-k2-v0 --n-tasks 3  # any variants
 
 Writes a markdown table to stdout and to --out; --json also keeps every per-task number.
 """
@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from uavbench.agents import evaluate, make_agent  # noqa: E402
 from uavbench.agents.tsp import solve_tour  # noqa: E402

@@ -1,6 +1,6 @@
 """Which training reward lets PPO learn: the paper's eq. 14 against the J-aligned AoI-drop reward.
 
-    PYTHONPATH=. python benchmarks/training_reward.py [--task uavbench/paper-v0] [--index 0]
+    python -m benchmarks.experiments.training_reward [--task uavbench/paper-v0] [--index 0]
         [--steps 300000] [--chunks 6] [--episodes 4] [--out benchmarks/results/training_reward.md]
 
 PPO from scratch (the `ppo` control: uavbench/agents/configs/ppo.toml, standard tier) on the
@@ -14,7 +14,7 @@ the choice of the learned references' default training reward (docs/baselines.md
 
 from __future__ import annotations
 
-from _common import emit_table, pin_to_one_core  # sets the single-thread env first
+from benchmarks._common import emit_table, pin_to_one_core  # sets the single-thread env first
 
 import argparse
 import time

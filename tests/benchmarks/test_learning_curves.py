@@ -1,4 +1,4 @@
-"""benchmarks/learning_curves.py: the trend that says whether a learning curve has flattened."""
+"""benchmarks/experiments/learning_curves.py: the trend that says whether a learning curve has flattened."""
 
 from __future__ import annotations
 
@@ -9,17 +9,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture()
 def curves(monkeypatch):
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
-        monkeypatch.setenv(var, "1")  # _common sets them on import; monkeypatch restores them after
-    monkeypatch.syspath_prepend(str(BENCHMARKS))
-    module = importlib.import_module("learning_curves")
+        monkeypatch.setenv(var, "1")  # benchmarks._common sets them on import; monkeypatch restores them after
+    monkeypatch.syspath_prepend(str(ROOT))
+    module = importlib.import_module("benchmarks.experiments.learning_curves")
     yield module
-    sys.modules.pop("learning_curves", None)
+    sys.modules.pop("benchmarks.experiments.learning_curves", None)
 
 
 def test_a_curve_falling_by_100_per_doubling_is_still_falling(curves):
