@@ -62,6 +62,10 @@ def load_saved_agent(folder: str | Path, **changes: Any) -> Agent:
         from ..interop.benchmarl_task import load_policy
 
         return load_policy(folder)
+    if str(_meta_field(folder, "agent.json", "agent") or "").startswith("benchmarl-"):  # BenchMARLAgent (interop)
+        from ..interop.benchmarl_agent import BenchMARLAgent
+
+        return BenchMARLAgent.from_checkpoint(folder)
     if _meta_field(folder, "agent.json", "agent") == "sb3-maskppo":  # sb3-contrib's MaskablePPO on cell actions
         from .maskppo.agent import MaskPPOAgent
 

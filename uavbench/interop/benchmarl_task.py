@@ -35,6 +35,7 @@ from benchmarl.environments.common import Task, TaskClass  # noqa: E402
 from benchmarl.experiment import Experiment, ExperimentConfig  # noqa: E402
 from benchmarl.models import model_config_registry  # noqa: E402
 
+from . import benchmarl_models  # noqa: E402,F401  (registers the "cell_pointer" model with BenchMARL)
 from ._threads import torch_threads  # noqa: E402
 from .torchrl_agent import TorchRLPolicyAgent  # noqa: E402
 from .torchrl_env import GROUP, make_torchrl_env  # noqa: E402
@@ -53,22 +54,34 @@ _TASK_IDS = {"FLEET_K2": "uavbench/fleet-k2-v0", "FLEET_K4": "uavbench/fleet-k4-
 def default_task_config(name: str) -> dict[str, Any]:
     """The default config of a member: train task 0 of the variant, after its disaster, paper obs."""
     return {"task": _TASK_IDS[name], "split": "train", "index": 0, "phase": "after", "obs_mode": "paper",
-            "action_mode": "step", "cell_mask": "any", "reward": "paper", "overrides": {}}
+            "action_mode": "step", "cell_mask": "any", "reward": "paper", "flatten_cells": True, "overrides": {}}
 
 
 class UavbenchTaskClass(TaskClass):
-    """A BenchMARL task over one layout of a uavbench task (config: task, split, index, phase,
-    obs_mode, action_mode ("step" or "cell"), cell_mask, reward (a name in uavbench.REWARDS), overrides = SystemParams field overrides
-    such as {"horizon_s": 300.0})."""
+    """A BenchMARL task over layouts of a uavbench task (config: task, split, index (an int, or a list:
+    the env copies cycle over those layouts), phase, obs_mode, action_mode ("step" or "cell"), cell_mask,
+    reward (a name in uavbench.REWARDS), flatten_cells (the "cells" table flattened for BenchMARL's MLP;
+    False for the per-cell model of `benchmarl_models`), overrides = SystemParams field overrides such as
+    {"horizon_s": 300.0}). `move_budget` (a `MoveBudget`, set by whoever trains) is shared by its envs."""
+
+    move_budget: Any = None
+    env_override: dict[str, Any] | None = None
+    """When set, the `uavbench.parallel_env` keywords of the map itself (e.g. `sensor_positions`, `params`,
+    `n_uavs` of a layout an agent adapts to), in place of the config's task, split, index and phase."""
 
     def env_kwargs(self) -> dict[str, Any]:
         """The keyword arguments of `uavbench.parallel_env` this task builds."""
         cfg = {**default_task_config(self.name), **self.config}
+        if self.env_override is not None:
+            return {**dict(self.env_override), "obs_mode": cfg["obs_mode"], "action_mode": cfg["action_mode"],
+                    "cell_mask": cfg["cell_mask"], "reward": cfg["reward"]}
         unknown = set(cfg) - set(default_task_config(self.name))
         if unknown:
             raise ValueError(f"unknown uavbench task config keys {sorted(unknown)}; "
                              f"known: {sorted(default_task_config(self.name))}")
-        return {"task": cfg["task"], "split": cfg["split"], "index": int(cfg["index"]), "phase": cfg["phase"],
+        index = cfg["index"]
+        index = [int(i) for i in index] if isinstance(index, (list, tuple)) else int(index)
+        return {"task": cfg["task"], "split": cfg["split"], "index": index, "phase": cfg["phase"],
                 "obs_mode": cfg["obs_mode"], "action_mode": cfg["action_mode"], "cell_mask": cfg["cell_mask"],
                 "reward": cfg["reward"], **dict(cfg["overrides"])}
 
@@ -76,15 +89,18 @@ class UavbenchTaskClass(TaskClass):
                     device: Any) -> Callable[[], Any]:
         """`num_envs` copies in one batched env (`batch_size=[num_envs]`), as BenchMARL's VMAS tasks."""
         kwargs = self.env_kwargs()
-        if kwargs["obs_mode"] != "cells":
-            return lambda: make_torchrl_env(num_envs=num_envs, seed=seed, device=str(device), **kwargs)
+        flatten = bool({**default_task_config(self.name), **self.config}["flatten_cells"])
+        budget = self.move_budget
+        if kwargs["obs_mode"] != "cells" or not flatten:
+            return lambda: make_torchrl_env(num_envs=num_envs, seed=seed, device=str(device), move_budget=budget,
+                                            **kwargs)
 
         def flat() -> Any:
             # BenchMARL's MLP takes one feature dimension: the (C*C, F) cell table is flattened to C*C*F
             # (the row order is the cell actions', so an MLP still sees which row is which cell).
             from torchrl.envs import FlattenObservation, TransformedEnv
 
-            env = make_torchrl_env(num_envs=num_envs, seed=seed, device=str(device), **kwargs)
+            env = make_torchrl_env(num_envs=num_envs, seed=seed, device=str(device), move_budget=budget, **kwargs)
             return TransformedEnv(env, FlattenObservation(-2, -1, in_keys=[(GROUP, "observation")]))
 
         return flat
@@ -100,6 +116,9 @@ class UavbenchTaskClass(TaskClass):
         import uavbench
 
         kwargs = self.env_kwargs()
+        if self.env_override is not None:
+            params = kwargs["params"]
+            return int(kwargs.get("n_uavs", 1)) * params.max_decisions
         spec = uavbench.task_spec(kwargs["task"])
         overrides = {k: v for k, v in kwargs.items()
                      if k not in {"task", "split", "index", "phase", "obs_mode", "action_mode", "cell_mask", "reward"}}
@@ -191,27 +210,46 @@ def _experiment_config(*, max_frames: int, frames_per_batch: int, n_envs: int, m
 def make_experiment(algorithm: str = "mappo", task: UavbenchTask | UavbenchTaskClass = UavbenchTask.FLEET_K2, *,
                     task_config: dict[str, Any] | None = None, max_frames: int = 6_000, frames_per_batch: int = 2_000,
                     n_envs: int = 2, minibatch_size: int = 500, minibatch_iters: int = 4, lr: float = 3e-4,
-                    num_cells: tuple[int, ...] = (64, 64), seed: int = 0, folder: str | None = None) -> Experiment:
+                    num_cells: tuple[int, ...] = (64, 64), seed: int = 0, folder: str | None = None,
+                    model: str = "mlp", model_kwargs: dict[str, Any] | None = None, gamma: float | None = None,
+                    algorithm_kwargs: dict[str, Any] | None = None, callbacks: list[Any] | None = None) -> Experiment:
     """A BenchMARL experiment of `algorithm` ("mappo", "ippo", ...: BenchMARL's names) on a fleet task.
 
     A short-budget configuration (frames are env steps of one env copy, i.e. decision epochs);
     BenchMARL's own evaluation is off. `folder`: where BenchMARL writes its csv logs (None: a
-    temporary folder, no logger).
+    temporary folder, no logger). `model`: "mlp" (BenchMARL's, `num_cells` wide) or "cell_pointer"
+    (`benchmarl_models`: per-cell logits, `model_kwargs` e.g. {"hidden": 64, "candidates": 8}; the
+    task's `flatten_cells` must be False), for the policy and the critic alike. `gamma` (the
+    experiment's discount), `algorithm_kwargs` (fields of the algorithm's config, e.g. `lmbda`) and
+    `callbacks` (BenchMARL `Callback`s) change BenchMARL's defaults when given.
     """
     if algorithm not in algorithm_config_registry:
         raise ValueError(f"unknown BenchMARL algorithm {algorithm!r}; known: {sorted(algorithm_config_registry)}")
     task_class = task.get_task(task_config) if isinstance(task, UavbenchTask) else task
     algorithm_config = algorithm_config_registry[algorithm].get_from_yaml()
-    model_config = model_config_registry["mlp"].get_from_yaml()
-    model_config.num_cells = list(num_cells)
+    for key, value in dict(algorithm_kwargs or {}).items():
+        if not hasattr(algorithm_config, key):
+            raise ValueError(f"{algorithm} has no config field {key!r}")
+        setattr(algorithm_config, key, value)
+    if model == "mlp":
+        model_config = model_config_registry["mlp"].get_from_yaml()
+        model_config.num_cells = list(num_cells)
+    elif model == "cell_pointer":
+        from .benchmarl_models import CellPointerConfig
+
+        model_config = CellPointerConfig(**dict(model_kwargs or {}))
+    else:
+        raise ValueError(f"unknown model {model!r}; known: 'mlp', 'cell_pointer'")
     if folder is not None:
         Path(folder).mkdir(parents=True, exist_ok=True)
     else:
         folder = tempfile.mkdtemp(prefix="uavbench-benchmarl-")
     config = _experiment_config(max_frames=max_frames, frames_per_batch=frames_per_batch, n_envs=n_envs,
                                 minibatch_size=minibatch_size, minibatch_iters=minibatch_iters, lr=lr, folder=folder)
+    if gamma is not None:
+        config.gamma = float(gamma)
     return Experiment(task=task_class, algorithm_config=algorithm_config, model_config=model_config, seed=seed,
-                      config=config)
+                      config=config, callbacks=list(callbacks or []))
 
 
 def train(experiment: Experiment, *, threads: int | None = 1) -> Experiment:

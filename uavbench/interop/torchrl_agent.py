@@ -42,14 +42,16 @@ class TorchRLPolicyAgent(Agent):
 
     `deterministic=True` takes the policy's mode (TorchRL's `ExplorationType.DETERMINISTIC`);
     with False it samples, from torch's generator seeded at every `reset` from `context.rng`.
-    `threads`: torch's thread count while acting (1 by default; None leaves it).
+    `threads`: torch's thread count while acting (1 by default; None leaves it). `flatten_cells`: feed
+    the "cells" table flattened to (B, K, C*C*F), as BenchMARL's task does for its MLP (False: (B, K, C*C, F)).
     """
 
     name = "torchrl-policy"
     privileged = False
 
     def __init__(self, policy: Any, *, group: str = "uav", obs_mode: str = "paper", deterministic: bool = True,
-                 threads: int | None = 1, action_mode: str = "step", cell_mask: str = "any") -> None:
+                 threads: int | None = 1, action_mode: str = "step", cell_mask: str = "any",
+                 flatten_cells: bool = True) -> None:
         require("torchrl", "TorchRLPolicyAgent")
         self.action_mode = check_action_mode(action_mode)
         self.cell_mask = check_cell_mask(cell_mask)
@@ -59,6 +61,7 @@ class TorchRLPolicyAgent(Agent):
         self.obs_mode = obs_mode
         self.deterministic = deterministic
         self.threads = threads
+        self.flatten_cells = bool(flatten_cells)
 
     def reset(self, context: AgentContext) -> None:
         self._target = np.full((context.n_envs, context.n_uavs), -1, dtype=np.int64)
@@ -90,7 +93,7 @@ class TorchRLPolicyAgent(Agent):
 
         b, k = mask.shape[:2]
         x = np.asarray(obs, dtype=np.float32)
-        if self.obs_mode == "cells":   # BenchMARL's task flattens the (C*C, F) table (benchmarl_task.py)
+        if self.obs_mode == "cells" and self.flatten_cells:   # BenchMARL's MLP reads the (C*C, F) table flattened
             x = x.reshape(b, k, -1)
         group_td = TensorDict({"observation": torch.as_tensor(x),
                                "action_mask": torch.as_tensor(mask)}, batch_size=[b, k])

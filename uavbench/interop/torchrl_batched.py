@@ -38,7 +38,7 @@ from torchrl.envs import EnvBase  # noqa: E402
 if TYPE_CHECKING:
     from ..tasks import Task
 
-__all__ = ["BatchedAoIEnv", "GROUP", "INFO_KEYS", "masked_uniform"]
+__all__ = ["BatchedAoIEnv", "MoveBudget", "GROUP", "INFO_KEYS", "masked_uniform"]
 
 #: The TorchRL group of the K UAVs (the same as `make_torchrl_env`'s PettingZoo wrapper).
 GROUP = "uav"
@@ -72,30 +72,76 @@ def masked_uniform(masks: np.ndarray, rng: np.random.Generator, tries: int = 4) 
     return out.reshape(masks.shape[:-1])
 
 
+class MoveBudget:
+    """A budget of simulator moves (the harness's currency) that one or more batched envs draw from.
+
+    An env refuses a step that *could* pass `limit` (each UAV of each copy may move its longest
+    flight, 2 (C - 1) moves, in one cell-action step): it stays where it is, reports every copy
+    done with reward 0 and sets `exhausted`, so a trainer stops there and never overdraws."""
+
+    def __init__(self, limit: int) -> None:
+        if isinstance(limit, bool) or not isinstance(limit, (int, np.integer)) or limit < 0:
+            raise ValueError(f"a move budget must be an int >= 0, got {limit!r}")
+        self.limit, self.used, self.exhausted = int(limit), 0, False
+
+    @property
+    def left(self) -> int:
+        return max(self.limit - self.used, 0)
+
+    def __repr__(self) -> str:
+        return f"MoveBudget(used={self.used}, limit={self.limit}, exhausted={self.exhausted})"
+
+
+def _scenarios(task: Any, index: Any, action_mode: str, obs_mode: str, env_kwargs: dict[str, Any]) -> list[Any]:
+    """One scenario, or one per index of a sequence `index` (the copies cycle over them)."""
+    if isinstance(index, (list, tuple, np.ndarray)):
+        if len(index) == 0:
+            raise ValueError("index must be an int or a non-empty sequence of ints")
+        out = [resolve_scenario(task=task, index=int(i), action_mode=action_mode, obs_mode=obs_mode, **env_kwargs)
+               for i in index]
+        first = out[0]
+        for i, sc in zip(index, out):
+            if sc.params != first.params or sc.n_uavs != first.n_uavs or len(sc.positions) != len(first.positions):
+                raise ValueError(f"index {i} of {task!r} has other parameters, fleet or sensor count than index "
+                                 f"{index[0]}: the copies of one batched env must share them")
+        return out
+    return [resolve_scenario(task=task, index=index, action_mode=action_mode, obs_mode=obs_mode, **env_kwargs)]
+
+
 class BatchedAoIEnv(EnvBase):
     """`num_envs` copies of one uavbench task (same layout, same information model) as a TorchRL `EnvBase`.
 
     Arguments: `task` (a task id or `Task`; `split`, `index`, `phase` as for `uavbench.parallel_env`),
-    or any other keyword of `uavbench.parallel_env` that picks a map; `num_envs`, `action_mode`
+    or any other keyword of `uavbench.parallel_env` that picks a map (`index` may be a sequence: copy b flies
+    the layout of `index[b % len(index)]`); `num_envs`, `action_mode`
     ("step", the paper's moves, by default as on every face; "cell" for fly-to-cell), `cell_mask`, `obs_mode`, `device`, `seed` (seeds `rand_action`; the dynamics are deterministic).
     Rewards, masks, episode end and `J` are those of `uavbench.parallel_env` with the same arguments.
+    `moves_taken` counts the simulator moves stepped (every UAV's, every copy's); `move_budget` (an int or a
+    `MoveBudget` shared by several envs) stops the env before a step could pass it (see `MoveBudget`).
     """
 
     batch_locked = True
 
     def __init__(self, task: "str | Task | None" = None, *, num_envs: int = 1, action_mode: str = "step",
-                 obs_mode: str = "paper", device: str = "cpu", seed: int | None = 0, **env_kwargs: Any) -> None:
+                 obs_mode: str = "paper", device: str = "cpu", seed: int | None = 0, index: Any = 0,
+                 move_budget: "int | MoveBudget | None" = None, **env_kwargs: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
         if env_kwargs.get("render_mode") is not None:
             raise ValueError("the batched TorchRL env does not render; render a uavbench.parallel_env instead")
-        scenario = resolve_scenario(task=task, action_mode=action_mode, obs_mode=obs_mode, **env_kwargs)
+        scenarios = _scenarios(task, index, action_mode, obs_mode, env_kwargs)
+        scenario = scenarios[0]
         super().__init__(device=device, batch_size=torch.Size([int(num_envs)]))
         b, k = int(num_envs), scenario.n_uavs
+        per_copy = [scenarios[i % len(scenarios)] for i in range(b)]
         self.scenario = scenario.public()
         self.params = scenario.params
-        priors = None if scenario.prior is None else [scenario.prior] * b
-        self._sim = BatchedSim([scenario.positions] * b, scenario.params, n_uavs=k, priors=priors)
+        priors = None if scenario.prior is None else [sc.prior for sc in per_copy]
+        self._sim = BatchedSim([sc.positions for sc in per_copy], scenario.params, n_uavs=k, priors=priors)
+        self.budget = MoveBudget(move_budget) if isinstance(move_budget, (int, np.integer)) else move_budget
+        self.moves_taken = 0
+        # the most moves one step can take: every UAV of every copy its longest flight (one move per step)
+        self._worst_step = b * k * (2 * (scenario.params.cells_per_side - 1) if scenario.action_mode == "cell" else 1)
         self._observer = make_observer(self._sim, scenario.obs_mode)
         self._macro = MacroFlight(self._sim, scenario.cell_mask) if scenario.action_mode == "cell" else None
         self._reward = RewardTracker(scenario.reward, scenario.params, b)   # reward=: a name in uavbench.REWARDS
@@ -174,6 +220,14 @@ class BatchedAoIEnv(EnvBase):
         if actions.shape != (self._sim.n_envs, self._sim.n_uavs):
             raise ValueError(f"('uav', 'action') must have shape (B, K) = {(self._sim.n_envs, self._sim.n_uavs)}, "
                              f"got {actions.shape}")
+        budget = self.budget
+        if budget is not None and (budget.exhausted or budget.used + self._worst_step > budget.limit):
+            budget.exhausted = True   # refuse: every copy reported done, nothing stepped (MoveBudget)
+            out = self._observe(np.zeros((self._sim.n_envs, self._sim.n_uavs)))
+            out.set("done", torch.ones_like(out.get("done")))
+            out.set("terminated", torch.ones_like(out.get("done")))
+            return out
+        before = int(self._sim.moves.sum())
         if self._macro is not None:
             result = self._macro.step(actions, masks=self._masks)
             reward = self._reward(self._sim, result.reward, ended=self._macro.deciding, dt=result.dt)
@@ -183,6 +237,10 @@ class BatchedAoIEnv(EnvBase):
             if self._sim.needs_reset.any():
                 raise RuntimeError("a copy's episode has ended: reset it (TorchRL's '_reset') before stepping")
             reward = self._reward(self._sim, self._sim.step(actions, validate=False).reward)
+        taken = int(self._sim.moves.sum()) - before
+        self.moves_taken += taken
+        if budget is not None:
+            budget.used += taken
         self._refresh_masks()
         return self._observe(reward)
 

@@ -69,6 +69,8 @@ def test_editing_one_agent_changes_only_the_run_ids_of_the_agents_its_code_reach
     tour = changed("tour.py")  # the tour is code of the agents that plan or explore with it
     assert {"tour", "tour-stale", "tour-replan", "cellpick"} <= tour and not tour & (sb3 | {"random", "mldrl"})
     assert changed("base.py") == set(before)  # the interface every agent imports
+    # an agent that lives in uavbench.interop (the library learners) is followed there too
+    assert changed("../interop/benchmarl_agent.py") == {"benchmarl-mappo", "benchmarl-ippo"}
 
 
 def _rec(run_id: str, created: str, seed: int = 0) -> dict:
@@ -95,6 +97,7 @@ def test_a_declared_package_is_hashed_whole_and_its_imports_are_followed(tmp_pat
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(body)
     monkeypatch.setattr(code_hash, "_AGENTS", agents)
+    monkeypatch.setattr(code_hash, "_PACKAGE", agents.parent)
     spec = AgentSpec("alpha", "uavbench.agents.alpha.agent:A")
     owned = {p.relative_to(agents).as_posix() for p in code_hash.agent_files(spec)}
     assert owned == {"alpha/__init__.py", "alpha/agent.py", "beta/__init__.py", "beta/core.py"}  # not other, gamma

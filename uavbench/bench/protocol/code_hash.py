@@ -2,8 +2,9 @@
 
 `registered_source(spec)` hashes, as syntax trees without docstrings (a comment or docstring edit
 changes nothing; any change of code does): the agent's spec file, the module its `path` names, the
-modules and files its spec's `code` declares, every module of `uavbench.agents` these import (followed
-module by module, so editing one agent changes only the run ids of the agents whose code reaches it),
+modules and files its spec's `code` declares, every module of `uavbench.agents` and `uavbench.interop`
+(where the library learners live) these import (followed module by module, so editing one agent changes
+only the run ids of the agents whose code reaches it),
 and the simulation core (`uavbench.core`), whose dynamics every score rests on. The result,
 "code:<sha256>", is the `agent_source` of registered agents in every cell's config hash (docs/protocol.md).
 """
@@ -18,8 +19,11 @@ from typing import Any
 
 __all__ = ["registered_source", "normalized_source", "agent_files"]
 
-_AGENTS = Path(__file__).resolve().parents[2] / "agents"
-_CORE = Path(__file__).resolve().parents[2] / "core"
+_PACKAGE = Path(__file__).resolve().parents[2]
+_AGENTS = _PACKAGE / "agents"
+_CORE = _PACKAGE / "core"
+#: The floors whose modules are followed import by import (`uavbench.<floor>...`); the core is hashed whole.
+_FOLLOWED = ("agents", "interop")
 
 
 def normalized_source(path: Path) -> bytes:
@@ -56,8 +60,11 @@ def _digest(paths: tuple[str, ...]) -> str:
 
 
 def _module_file(parts: list[str]) -> Path | None:
-    """The file of the module `uavbench.agents.<parts>` (a package's __init__.py), None when there is none."""
-    base = _AGENTS.joinpath(*parts)
+    """The file of the module `uavbench.<parts>` (a package's __init__.py), None when there is none or when it is
+    a followed floor's own __init__.py (`uavbench.agents` itself is not code of any one agent)."""
+    if len(parts) < 2 or parts[0] not in _FOLLOWED:
+        return None
+    base = _PACKAGE.joinpath(*parts)
     if base.with_suffix(".py").is_file():
         return base.with_suffix(".py")
     if (base / "__init__.py").is_file():
@@ -66,14 +73,14 @@ def _module_file(parts: list[str]) -> Path | None:
 
 
 def _agent_parts(dotted: str) -> list[str] | None:
-    """`uavbench.agents.x.y` -> ["x", "y"]; None for a module outside `uavbench.agents`."""
+    """`uavbench.agents.x.y` -> ["agents", "x", "y"]; None for a module outside the followed floors."""
     parts = dotted.split(".")
-    return parts[2:] if parts[:2] == ["uavbench", "agents"] else None
+    return parts[1:] if len(parts) > 2 and parts[0] == "uavbench" and parts[1] in _FOLLOWED else None
 
 
 def _package_parts(path: Path) -> list[str]:
-    """The dotted parts (below `uavbench.agents`) of the package that holds the file `path`."""
-    return list(path.parent.relative_to(_AGENTS).parts)
+    """The dotted parts (below `uavbench`) of the package that holds the file `path`."""
+    return list(path.parent.relative_to(_PACKAGE).parts)
 
 
 @lru_cache(maxsize=1024)
@@ -90,8 +97,10 @@ def _imports(path: Path) -> frozenset[Path]:
             if node.level:
                 package = _package_parts(path)
                 if node.level - 1 > len(package):
-                    continue  # above uavbench.agents: the core is hashed whole
+                    continue
                 base = package[:len(package) - (node.level - 1)] + (node.module.split(".") if node.module else [])
+                if not base or base[0] not in _FOLLOWED:
+                    continue  # the core is hashed whole; the other floors are not agent code
             else:
                 parsed = _agent_parts(node.module or "")
                 if parsed is None:
