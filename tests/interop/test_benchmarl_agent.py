@@ -20,7 +20,8 @@ from uavbench.agents.saved import load_saved_agent  # noqa: E402
 from uavbench.interop.benchmarl_models import candidates_of  # noqa: E402
 from uavbench.interop.torchrl_batched import BatchedAoIEnv, MoveBudget  # noqa: E402
 
-TINY = {"n_envs": 2, "frames_per_batch": 32, "minibatch_size": 32, "minibatch_iters": 1, "hidden": 8}
+TINY = {"n_envs": 2, "frames_per_batch": 32, "minibatch_size": 32, "minibatch_iters": 1, "hidden": 8,
+        "adapt_min_moves": 1000}
 
 
 class _Count:
@@ -97,6 +98,7 @@ def test_agent_trains_within_its_budgets_acts_copies_saves_and_loads(tmp_path) -
     assert summary["frames"] < 2500                     # it stopped at the budget, not at its frame bound
     test = make_task("uavbench/fleet-k2-v0", "test", 0)
     clone = copy.deepcopy(agent)
+    assert clone.adapt(test, budget_steps=900)["moves"] == 0      # under adapt_min_moves: kept for the next call
     with _Count() as count:
         out = clone.adapt(test, budget_steps=1200)
     assert 0 < out["moves"] == count.n <= 1200

@@ -8,9 +8,10 @@
 (`make_torchrl_env(num_envs=n)`) whose copies cycle over the train tasks' pre-disaster layouts, with
 "fly to cell" actions (occupied-cell mask), the per-cell table and the per-cell model of
 `benchmarl_models` (candidate cut k = 8), on a J-aligned team reward (`aoi_cost`). `adapt` goes on
-training, from the same weights, on the test task's layout. Both draw from one `MoveBudget` of
+training, from the same weights, on the test task's layout, once its allowance reaches `adapt_min_moves`. Both draw from one `MoveBudget` of
 simulator moves and stop at the first batch that could pass it (that batch is not trained on), so the
-harness's meter is never exceeded. `act` flies the policy's cells (`TorchRLPolicyAgent`). Checkpoints:
+harness's meter is never exceeded. `act` flies cells drawn from the policy (`TorchRLPolicyAgent`,
+seeded from the harness's rng). Checkpoints:
 agent.json + weights.pt (state dicts, `weights_only=True`; no pickle).
 """
 
@@ -49,8 +50,12 @@ _CRITIC = "critic_network_params.module."   # the critic's weights in the PPO lo
 BENCHMARL_DEFAULTS: dict[str, Any] = {
     "n_envs": 16, "frames_per_batch": 512, "minibatch_size": 256, "minibatch_iters": 10, "lr": 1e-3,
     "gamma": 0.99, "lmbda": 0.95, "entropy_coef": 0.0, "hidden": 64, "candidates": 8, "reward": "aoi_cost",
-    "cell_mask": "occupied", "sample": False,
+    "cell_mask": "occupied", "sample": True, "adapt_min_moves": 20_000,
 }
+#: `sample`: act by drawing from the policy (seeded by the harness's rng at every reset), not its argmax: UAVs of
+#: one shared network that see alike tables would all take the same argmax cell (docs/interop.md).
+#: `adapt_min_moves`: `adapt` trains only once its allowance (the unused moves of earlier calls included) reaches
+#: this; a smaller one could not fill one batch, and a batch the budget cuts short is not trained on.
 
 
 class _BudgetSpent(Exception):
@@ -192,6 +197,8 @@ class BenchMARLAgent(Agent):
         from ..agents.sb3.targets import resolve_target
 
         budget = _budget(budget_steps)
+        if budget < int(self.config["adapt_min_moves"]):
+            return {"moves": 0, "steps": 0, "waiting": f"allowance {budget} < adapt_min_moves; kept for later calls"}
         layout, params, n_uavs, task_id = resolve_target(env)
         scenario = getattr(getattr(env, "unwrapped", env), "scenario", None)
         if getattr(scenario, "information", "full") == "discover":
