@@ -1,0 +1,74 @@
+"""The library learners' table (issue 22): agent x variant, J with its CI, x random, x greedy, moves, wall time.
+
+    python -m benchmarks.experiments.library_learners_table --store leaderboards --tier standard \\
+        --out benchmarks/results/library_learners_standard.md
+
+Read from the harness's records only (ok runs; mean over test tasks x seeds, a 95 % bootstrap CI over
+runs); random and greedy-max-aoi are taken from the same store, variant and tier. `moves` is the
+pre-training plus adaptation moves one run used (its share of pre-training counted whole), `wall` the
+mean wall time of one run (its pre-training included, on whatever machine ran it).
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import defaultdict
+
+import numpy as np
+
+from pathlib import Path
+
+from uavbench.bench.report.sources import load_records
+from uavbench.bench.results.store import Store
+
+LEARNERS = ("sb3-maskppo", "benchmarl-mappo", "benchmarl-ippo")
+REFERENCES = ("random", "greedy-max-aoi")
+
+
+def _ci(values: list[float], rng: np.random.Generator, n: int = 10_000) -> tuple[float, float, float]:
+    x = np.asarray(values, dtype=float)
+    boot = rng.choice(x, size=(n, x.size)).mean(axis=1)
+    return float(x.mean()), float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--store", default="leaderboards")
+    ap.add_argument("--tier", default="standard")
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args()
+    if Path(args.store).is_dir():  # a leaderboard folder: its committed records
+        records = list(load_records(args.store))
+    else:
+        store = Store(args.store)
+        records = [r.to_dict() for r in store.records()]
+        store.close()
+    runs: dict[tuple[str, str], list[dict]] = defaultdict(list)
+    for r in records:
+        if r.get("tier") == args.tier and r.get("status") == "ok" and r.get("agent") in LEARNERS + REFERENCES:
+            runs[(r["agent"], r["task_id"])].append(r)
+    rng = np.random.default_rng(0)
+    lines = [f"Library learners on cell actions, tier `{args.tier}` (from `{args.store}`; mean J over ok runs, "
+             "95 % bootstrap CI over runs; x random / x greedy: ratio of mean J to that agent's on the same variant).",
+             "", "| agent | variant | runs | J [95 % CI] | x random | x greedy | moves per run | wall per run |",
+             "|---|---|---:|---|---:|---:|---:|---:|"]
+    for (agent, task), recs in sorted(runs.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+        if agent not in LEARNERS:
+            continue
+        mean, low, high = _ci([r["metrics"]["J"] for r in recs], rng)
+        ref = {a: np.mean([r["metrics"]["J"] for r in runs.get((a, task), [])]) if runs.get((a, task)) else None
+               for a in REFERENCES}
+        ratio = {a: f"{mean / v:.2f}" if v else "n/a" for a, v in ref.items()}
+        moves = np.mean([r["pretrain_steps_used"] + r["adapt_steps_used"] for r in recs])
+        wall = np.mean([r["wall_s"] for r in recs])
+        lines.append(f"| {agent} | {task.split('/')[-1]} | {len(recs)} | {mean:,.0f} [{low:,.0f}, {high:,.0f}] | "
+                     f"{ratio['random']} | {ratio['greedy-max-aoi']} | {moves:,.0f} | {wall / 60:.0f} min |")
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if args.out:
+        with open(args.out, "w") as fh:
+            fh.write(text)
+
+
+if __name__ == "__main__":
+    main()
