@@ -7,7 +7,7 @@ MLDRL: one meta-iteration (full episodes, `--I` tasks x `--W` trajectories, seco
 default hyperparameters and 512 hidden units) after an untimed warm-up one, per network, with the
 time of every part. SB3: `SB3Agent(algo="ppo", tier="quick").pretrain` on `--ppo-steps` env
 steps (rollouts and updates), the MLP with its config file's 2 x 512 tanh, the CNN with the
-overrides of `uavbench.agents.cnn_variants` (conv stack, one 512-unit tanh layer). The networks are measured
+overrides of `uavbench.agents.sb3.cnn_variants` (conv stack, one 512-unit tanh layer). The networks are measured
 alternately `--repeats` times; the table shows medians of env steps per second of process CPU time
 (one torch thread, pinned to one core: on a shared machine CPU time is what wall time is on an
 idle core).
@@ -49,7 +49,7 @@ def mldrl_rate(task: str, network: str, n_tasks: int, w: int) -> tuple[float, in
 
 def ppo_rate(task: str, network: str, steps: int) -> float:
     """Env steps per CPU second of SB3 PPO (quick tier) pre-training for `steps` env steps."""
-    from uavbench.agents.cnn_variants import SB3_CNN_OVERRIDES
+    from uavbench.agents.sb3.cnn_variants import SB3_CNN_OVERRIDES
     from uavbench.agents.sb3.agent import SB3Agent
     from uavbench.tasks import make_task
 

@@ -2,7 +2,7 @@
 
 For every task variant and test index it evaluates `random` (10 seeded episodes), the paper's
 `greedy-max-aoi` and the `tour` (deterministic: one episode each), computes the task's
-certified lower bound on J (uavbench.agents.bounds) and reports, averaged over the tasks:
+certified lower bound on J (uavbench.tasks.bounds) and reports, averaged over the tasks:
 J, the time-averaged average and maximum AoI, and each agent's optimality gap
 (J_agent - J_bound) / J_bound (the mean over tasks of the per-task gaps).
 
@@ -26,7 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from uavbench.agents import evaluate, make_agent  # noqa: E402
-from uavbench.agents.tsp import solve_tour  # noqa: E402
+from uavbench.tasks.tsp import solve_tour  # noqa: E402
 from uavbench.core.layout import compile_layout  # noqa: E402
 
 DEFAULT_TASKS = [

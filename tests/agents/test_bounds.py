@@ -7,8 +7,8 @@ import itertools
 import numpy as np
 import pytest
 
-from uavbench.agents._grid import distance_matrix
-from uavbench.agents.bounds import (
+from uavbench.core.grid import distance_matrix
+from uavbench.tasks.bounds import (
     mst_edges,
     objective_lower_bound,
     one_tree_bound,
@@ -19,7 +19,7 @@ from uavbench.agents.bounds import (
     tour_dp,
 )
 from uavbench.agents.evaluate import evaluate
-from uavbench.agents.tsp import solve_tour
+from uavbench.tasks.tsp import solve_tour
 from uavbench.core.layout import compile_layout
 
 from agent_helpers import exhaustive, sensors_at, tiny_params

@@ -15,7 +15,7 @@ torch.set_num_threads(1)
 from torch.func import hessian, jacrev, vmap  # noqa: E402
 
 from uavbench.agents.base import AgentContext  # noqa: E402
-from uavbench.agents.grid_conv import conv_features, conv_layers  # noqa: E402
+from uavbench.agents.training.grid_conv import conv_features, conv_layers  # noqa: E402
 from uavbench.agents.mldrl.agent import MLDRLAgent  # noqa: E402
 from uavbench.agents.mldrl.checkpoint import CheckpointError  # noqa: E402
 from uavbench.agents.mldrl.cnn_policy import GridCodec, cnn, init_cnn  # noqa: E402
@@ -229,7 +229,7 @@ def mldrl_ckpts(n40, tmp_path_factory):
 
 
 def test_mldrl_cnn_checkpoint_round_trip_and_kind_errors(mldrl_ckpts):
-    from uavbench.agents.cnn_variants import MLDRLCnn
+    from uavbench.agents.mldrl.cnn_variant import MLDRLCnn
 
     ckpts, obs = mldrl_ckpts
     agent, path = ckpts["cnn"]
@@ -253,7 +253,7 @@ sb3 = pytest.importorskip("stable_baselines3")
 
 @pytest.fixture(scope="module")
 def ppo_cnn(n40, tmp_path_factory):
-    from uavbench.agents.cnn_variants import TLPPOCnn
+    from uavbench.agents.sb3.cnn_variants import TLPPOCnn
 
     train, test, _ = n40
     agent = TLPPOCnn(tier="smoke", seed=0)
@@ -307,10 +307,10 @@ def test_sb3_dqn_cnn_from_the_registry_and_refusals(n40):
 def test_the_cnn_agents_load_by_reference_for_the_harness():
     from uavbench.bench.protocol.loading import load_agent
 
-    factory = load_agent("uavbench.agents.cnn_variants:TLPPOCnn")
+    factory = load_agent("uavbench.agents.sb3.cnn_variants:TLPPOCnn")
     agent = factory.make(seed=3, tier="smoke")
     assert factory.name == "tlppo-cnn" and agent.seed == 3 and agent.obs_mode == "grid"
-    factory = load_agent("uavbench.agents.cnn_variants:MLDRLCnn")
+    factory = load_agent("uavbench.agents.mldrl.cnn_variant:MLDRLCnn")
     agent = factory.make(seed=2, tier="quick")
     assert factory.name == "mldrl-cnn" and agent.config.seed == 2 and agent.config.I == 4
     assert agent.obs_mode == "grid"

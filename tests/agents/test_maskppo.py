@@ -14,7 +14,7 @@ from uavbench.core.observe import CELL_FEATURES
 pytest.importorskip("sb3_contrib")
 
 from uavbench.agents import evaluate, make_agent  # noqa: E402
-from uavbench.agents.macro_reward import MacroAoIDrop  # noqa: E402
+from uavbench.agents.training.macro_reward import MacroAoIDrop  # noqa: E402
 from uavbench.agents.saved import load_saved_agent  # noqa: E402
 
 TINY = {"n_envs": 2, "n_steps": 8, "batch_size": 16, "n_epochs": 1, "hidden": 8}
@@ -95,7 +95,7 @@ def test_unknown_override_is_an_error() -> None:
 
 
 def test_the_cost_reward_sums_to_minus_j_times_its_epochs() -> None:
-    from uavbench.agents.macro_reward import MacroCost
+    from uavbench.agents.training.macro_reward import MacroCost
 
     task = make_task("uavbench/grid-10x10-v0", "test", 0)
     p = task.params
@@ -121,7 +121,7 @@ def test_the_cost_reward_sums_to_minus_j_times_its_epochs() -> None:
 
 def test_the_env_reward_aoi_cost_is_the_agents_cost_reward() -> None:
     """`reward="aoi_cost"` (uavbench.REWARDS) pays per flight what sb3-maskppo's own cost reward computes."""
-    from uavbench.agents.macro_reward import MacroCost
+    from uavbench.agents.training.macro_reward import MacroCost
 
     task = make_task("uavbench/grid-10x10-v0", "test", 1)
     env = uavbench.AoIVectorEnv(1, sensor_positions=task.agent_layout, params=task.params, obs_mode="cells",

@@ -13,7 +13,7 @@ torch = pytest.importorskip("torch")
 from agent_helpers import sensors_at, tiny_params  # noqa: E402
 
 from uavbench.agents import evaluate, make_agent  # noqa: E402
-from uavbench.agents._grid import step_toward  # noqa: E402
+from uavbench.core.grid import step_toward  # noqa: E402
 from uavbench.agents.checkpoint import CheckpointError  # noqa: E402
 from uavbench.agents.native.agent import NativeAgent  # noqa: E402
 from uavbench.agents.native.controllers import CELL_FEATURES, CellController, MoveController, _path_aoi  # noqa: E402

@@ -92,7 +92,7 @@ def test_a_new_agent_is_one_file_plus_one_spec(lawnmower):
 
 
 def test_a_spec_in_code_registers_the_same_way():
-    spec = ua.AgentSpec(name="test-random-again", path="uavbench.agents.random_agent:RandomAgent", max_uavs=None)
+    spec = ua.AgentSpec(name="test-random-again", path="uavbench.agents.references.random_agent:RandomAgent", max_uavs=None)
     ua.register_agent(spec)
     try:
         assert isinstance(ua.make_agent("test-random-again"), ua.RandomAgent)

@@ -7,8 +7,8 @@ import pytest
 
 from agent_helpers import drive, sensors_at, tiny_params
 from uavbench.agents import TourAgent, evaluate, make_agent
-from uavbench.agents._grid import distance_matrix, manhattan
-from uavbench.agents.tsp import local_search, solve_tour, tour_length
+from uavbench.core.grid import distance_matrix, manhattan
+from uavbench.tasks.tsp import local_search, solve_tour, tour_length
 from uavbench.core.layout import compile_layout, random_positions
 from uavbench.core.params import SystemParams
 

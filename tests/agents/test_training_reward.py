@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from uavbench import REWARDS, SystemParams
-from uavbench.agents.training_reward import TRAIN_REWARDS, TrainingReward
+from uavbench.agents.training.training_reward import TRAIN_REWARDS, TrainingReward
 from uavbench.envs.vector import AoIVectorEnv
 
 UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3

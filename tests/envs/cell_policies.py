@@ -20,7 +20,7 @@ def _in_area_neighbour(cur: int, c: int) -> int:
 
 
 class MacroGreedy:
-    """greedy-max-aoi (uavbench/agents/greedy.py, K = 1) as cell actions: the cell of the sensor with the
+    """greedy-max-aoi (uavbench/agents/references/greedy.py, K = 1) as cell actions: the cell of the sensor with the
     largest AoI (ties: nearest cell, own cell counting 2 moves, then lowest index); a target in its own
     cell is reached by a flight to the first in-area neighbour and back. Privileged: reads `env.sim`."""
 

@@ -10,15 +10,12 @@ Every registered agent is an `AgentSpec` (`spec.py`), the built-in ones one decl
 docs/agents.md documents the interface and the references; docs/bounds.md the lower bounds.
 """
 
+from ..tasks.bounds import BoundResult, objective_lower_bound
 from .base import Agent, AgentContext, NotPrivilegedError, WorldView
-from .bounds import BoundResult, objective_lower_bound
-from .discovery import BeliefGreedyAgent, ReplanTourAgent, StaleTourAgent
 from .evaluate import METRICS, EvalResult, evaluate, task_bound
-from .greedy import GreedyMaxAoIAgent
-from .random_agent import RandomAgent
+from .references import BeliefGreedyAgent, GreedyMaxAoIAgent, RandomAgent, ReplanTourAgent, StaleTourAgent, TourAgent
 from .registry import agent_spec, list_agents, make_agent, register_agent, register_spec_files
 from .spec import AgentSpec
-from .tour import TourAgent
 
 __all__ = [
     "Agent", "AgentContext", "WorldView", "NotPrivilegedError",

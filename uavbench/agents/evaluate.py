@@ -24,7 +24,7 @@ from ..core.layout import compile_layout
 from ..core.observe import make_observer
 from ..core.params import SystemParams
 from .base import Agent, AgentContext
-from .bounds import BoundResult, objective_lower_bound
+from ..tasks.bounds import BoundResult, objective_lower_bound
 from .registry import make_agent
 
 __all__ = ["EvalResult", "evaluate", "METRICS", "task_bound"]

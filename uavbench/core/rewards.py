@@ -15,7 +15,7 @@ dynamics, the objective J and every score are the same whatever the reward (docs
   `eps1 / (1 + avg AoI) + eps2 / (1 + max AoI)` for each UAV whose move ends, `-e` for a move that
   tried to leave the area, 0 for a busy UAV.
 - `"aoi_drop"`: the weighted AoI the epoch's receptions removed, scaled by the time left
-  (`uavbench.agents.training_reward` derives it): its undiscounted return is, up to a constant,
+  (`uavbench.agents.training.training_reward` derives it): its undiscounted return is, up to a constant,
   `-J`. The same for every UAV of a copy (a team reward).
 - `"aoi_cost"`: minus the J cost (`eps1 avg + eps2 max`) of the step's epochs, scaled: an episode
   sums to minus J times its epoch count (exact; m is nearly constant). Read per flight under cell

@@ -8,7 +8,7 @@ import time
 import numpy as np
 
 from uavbench.agents import Agent
-from uavbench.agents.greedy import GreedyMaxAoIAgent
+from uavbench.agents.references.greedy import GreedyMaxAoIAgent
 from uavbench.bench import BudgetExceeded
 
 

@@ -60,13 +60,13 @@ def test_editing_one_agent_changes_only_the_run_ids_of_the_agents_its_code_reach
         after = _edited(monkeypatch, code_hash, edited)
         return {name for name in before if after[name] != before[name]}
 
-    assert changed("random_agent.py") == {"random"}
+    assert changed("references/random_agent.py") == {"random"}
     assert changed("specs/tour.toml") == {"tour"}  # an agent's own spec file: its presets, its limits
     assert changed("native/cell_meta.py") == {"mldrl-cell"}  # the meta-learner, not the other native agents
     sb3 = {"tlppo", "tla2c", "tldqn", "ppo", "a2c", "dqn", "tlppo-shared", "ppo-shared"}
     assert changed("sb3/agent.py") == sb3
     assert changed("configs/dqn.toml") == {"tldqn", "dqn"}
-    tour = changed("tour.py")  # the tour is code of the agents that plan or explore with it
+    tour = changed("references/tour.py")  # the tour is code of the agents that plan or explore with it
     assert {"tour", "tour-stale", "tour-replan", "cellpick"} <= tour and not tour & (sb3 | {"random", "mldrl"})
     assert changed("base.py") == set(before)  # the interface every agent imports
 

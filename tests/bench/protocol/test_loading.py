@@ -30,7 +30,7 @@ def test_load_agent_file_reference():
 
 
 def test_load_agent_module_reference():
-    f = load_agent("uavbench.agents.greedy:GreedyMaxAoIAgent")
+    f = load_agent("uavbench.agents.references.greedy:GreedyMaxAoIAgent")
     assert f.kind == "module" and f.privileged is True and f.name == "greedy-max-aoi"
     with pytest.raises(ValueError, match="no module named"):
         load_agent("uavbench.nosuch:Agent")
@@ -40,7 +40,7 @@ def test_load_agent_entry_point(tmp_path, monkeypatch):
     dist = tmp_path / "uavbench_test_plugin-0.1.dist-info"
     dist.mkdir()
     (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: uavbench-test-plugin\nVersion: 0.1\n")
-    (dist / "entry_points.txt").write_text("[uavbench.agents]\nplugin-tour = uavbench.agents.tour:TourAgent\n")
+    (dist / "entry_points.txt").write_text("[uavbench.agents]\nplugin-tour = uavbench.agents.references.tour:TourAgent\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     f = load_agent("plugin-tour")
     assert f.kind == "entry_point" and f.source == "uavbench-test-plugin==0.1" and f.privileged is True
@@ -55,7 +55,7 @@ def test_an_entry_point_may_publish_an_agent_spec(tmp_path, monkeypatch):
     (dist / "entry_points.txt").write_text("[uavbench.agents]\nspec-random = spec_plugin:SPEC\n")
     (tmp_path / "spec_plugin.py").write_text(
         "from uavbench.agents import AgentSpec\n"
-        "SPEC = AgentSpec(name='spec-random', path='uavbench.agents.random_agent:RandomAgent', max_uavs=2,\n"
+        "SPEC = AgentSpec(name='spec-random', path='uavbench.agents.references.random_agent:RandomAgent', max_uavs=2,\n"
         "                 training_note='none at all', presets={'smoke': {}})\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     f = load_agent("spec-random")

@@ -16,7 +16,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from ...core.params import SystemParams
 from ...envs.vector import AoIVectorEnv
-from ..macro_reward import make_macro_reward
+from ..training.macro_reward import make_macro_reward
 from .candidates import candidate_mask
 
 __all__ = ["CellSB3VecEnv"]

@@ -24,7 +24,7 @@ import torch
 from numpy.typing import NDArray
 
 from ..base import Agent, AgentContext
-from ..sampling import sample_from_logits
+from ..training.sampling import sample_from_logits
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from .config import MLDRLConfig
 from .policy_kinds import forward_obs, obs_mode_of

@@ -1,6 +1,6 @@
 """The CNN over the grid observation as pure functions of a dict of tensors (for torch.func).
 
-The conv stack of `uavbench.agents.grid_conv` (3 x 3 convolutions, padding 1, tanh; strides 2, 2,
+The conv stack of `uavbench.agents.training.grid_conv` (3 x 3 convolutions, padding 1, tanh; strides 2, 2,
 then 1), flattened, one dense tanh layer of `hidden` units and a linear head (4 logits for the policy,
 1 for the value). Parameters: "conv<k>_w" (out, in, 3, 3), "conv<k>_b" for k = 1, 2, ...;
 "fc_w" (hidden, features), "fc_b"; "out_w" (out, hidden), "out_b". The parameters determine the
@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from torch import Tensor
 from torch.func import vmap
 
-from ..grid_conv import KERNEL, PADDING, conv_features, conv_layers, conv_strides
+from ..training.grid_conv import KERNEL, PADDING, conv_features, conv_layers, conv_strides
 from .mlp_policy import Params, orthogonal
 
 __all__ = ["GridCodec", "init_cnn", "cnn", "grouped_cnn"]

@@ -6,9 +6,9 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-from ..grid_conv import CONV_CHANNELS, check_channels, check_network
+from ..training.grid_conv import CONV_CHANNELS, check_channels, check_network
 from ..spec import builtin_preset
-from ..training_reward import DEFAULT_TRAIN_REWARD
+from ..training.training_reward import DEFAULT_TRAIN_REWARD
 
 __all__ = ["MLDRLConfig"]
 
@@ -61,7 +61,7 @@ class MLDRLConfig:
     """Policy and value networks: "mlp" (the paper's, over the paper observation) or "cnn" (a small CNN
     over the grid observation, `obs_mode="grid"`; docs/mldrl.md "CNN over the grid")."""
     conv_channels: tuple[int, ...] = CONV_CHANNELS
-    """network "cnn": output channels of its 3 x 3 conv layers (strides 2, 2, then 1; `uavbench.agents.grid_conv`)."""
+    """network "cnn": output channels of its 3 x 3 conv layers (strides 2, 2, then 1; `uavbench.agents.training.grid_conv`)."""
     first_order: bool = False
     """First-order MAML: treat the inner update's Jacobian as the identity in the meta step."""
     pretrain_phases: tuple[str, ...] = ("before",)
@@ -79,7 +79,7 @@ class MLDRLConfig:
     gets stuck in loops, docs/baselines.md "Training reward") or "greedy" (argmax)."""
     train_reward: str = DEFAULT_TRAIN_REWARD
     """What the rollouts are rewarded with: "aoi_drop" (J-aligned, default) or "paper" (eq. 14);
-    `uavbench.agents.training_reward`. The env's reward and the scores are unaffected."""
+    `uavbench.agents.training.training_reward`. The env's reward and the scores are unaffected."""
     device: str = "cpu"
     """Torch device: "cpu", "cuda", "cuda:1", ... (nothing assumes a GPU)."""
     dtype: str = "float32"
@@ -121,7 +121,7 @@ class MLDRLConfig:
         object.__setattr__(self, "conv_channels", check_channels(self.conv_channels, "MLDRLConfig.conv_channels"))
         if self.act_mode not in _ACT_MODES:
             raise ValueError(f"MLDRLConfig.act_mode must be one of {_ACT_MODES}, got {self.act_mode!r}")
-        from ..training_reward import check_train_reward
+        from ..training.training_reward import check_train_reward
 
         check_train_reward(self.train_reward, "MLDRLConfig.train_reward")
         if self.dtype not in _DTYPES:

@@ -14,7 +14,7 @@ import torch
 from torch import Tensor
 from torch.func import vmap
 
-from ..grid_conv import check_network
+from ..training.grid_conv import check_network
 from .cnn_policy import GridCodec, cnn, grouped_cnn, init_cnn
 from .mlp_policy import ObsCodec, Params, grouped_mlp, grouped_weights, init_mlp, mlp_dense, prepare
 

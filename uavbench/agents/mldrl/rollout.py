@@ -20,7 +20,7 @@ import torch
 from numpy.typing import NDArray
 from torch import Tensor
 
-from ..training_reward import TrainingReward
+from ..training.training_reward import TrainingReward
 from .mlp_policy import ObsCodec
 from .timing import clock
 
@@ -71,7 +71,7 @@ def collect(env, codec: ObsCodec, policy: Callable[[Tensor], Tensor], *, max_ste
     """Run every copy of `env` (an AoIVectorEnv, autoreset "same_step") for one episode.
 
     `policy(codes (B, code_dim)) -> logits (B, 4)` is called once per step under no_grad.
-    `rew` holds the `train_reward` (`uavbench.agents.training_reward`); `ep_return` is always
+    `rew` holds the `train_reward` (`uavbench.agents.training.training_reward`); `ep_return` is always
     the env's eq. 14 return and `ep_J` its J. `params`: the env's SystemParams (default: its own).
     Stops when every copy has terminated or after `max_steps` steps.
     """

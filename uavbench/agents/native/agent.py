@@ -24,9 +24,9 @@ from numpy.typing import NDArray
 from ...core.observe import grid_obs_of_cells
 from ...core.params import SystemParams
 from ..base import Agent, AgentContext
-from ..discovery import ReplanTourAgent, layout_of_cells, merge_with_memory
+from ..references.discovery import ReplanTourAgent, layout_of_cells, merge_with_memory
 from ..checkpoint import CheckpointError, library_versions, load_checkpoint_dir, save_checkpoint_dir
-from ..sampling import sample_from_logits
+from ..training.sampling import sample_from_logits
 from ..spec import builtin_preset
 from .config import NativeConfig
 from .controllers import CELL_FEATURES, CellController, MoveController

@@ -41,8 +41,8 @@ from ...core.layout import Layout, compile_layout
 from ...core.params import SystemParams
 from ..mldrl.meta import MetaProblem, adapt_one, inner_path, trpo_meta_step
 from ..mldrl.trainer import subsample
-from ..sampling import sample_from_logits
-from ..training_reward import DEFAULT_TRAIN_REWARD
+from ..training.sampling import sample_from_logits
+from ..training.training_reward import DEFAULT_TRAIN_REWARD
 from .controllers import CELL_FEATURES, CellController
 from .networks import CellScorer
 from .ppo import gae

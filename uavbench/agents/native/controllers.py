@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from ...core.params import SystemParams
 from ...core.grid import neighbour_table
-from .._grid import step_toward
+from ...core.grid import step_toward
 
 __all__ = ["Controller", "MoveController", "CellController", "CELL_FEATURES", "cell_features"]
 

@@ -28,8 +28,8 @@ from torch import nn
 from ...core.dynamics import BatchedSim
 from ...core.layout import Layout, compile_layout
 from ...core.params import SystemParams
-from ..sampling import sample_from_logits
-from ..training_reward import DEFAULT_TRAIN_REWARD, check_train_reward
+from ..training.sampling import sample_from_logits
+from ..training.training_reward import DEFAULT_TRAIN_REWARD, check_train_reward
 from .rollout import DecisionBatch, run_episodes
 from .teachers import Teacher
 

@@ -5,7 +5,7 @@ controller says which copies decide (with K UAVs: UAV by UAV, k = 0 .. K-1, only
 each seeing the choices made before it); their inputs go through `policy` in one batch per UAV;
 every ready UAV then makes one move. A fleet's decisions form one chain per (copy, UAV): `env`
 of a decision is copy * K + k, and every decision in progress earns the fleet's reward. The training reward of each step (the AoI-drop reward of
-`uavbench.agents.training_reward`, or eq. 14) is added, discounted within the decision, to the
+`uavbench.agents.training.training_reward`, or eq. 14) is added, discounted within the decision, to the
 decision in progress, so a decision that lasts k moves gets R = sum_i gamma^i r_i and its
 successor is discounted by gamma^k (a semi-MDP; with one move per decision, the usual MDP).
 
@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from ...core.dynamics import BatchedSim
 from ...core.observe import make_observer
-from ..training_reward import DEFAULT_TRAIN_REWARD, TrainingReward
+from ..training.training_reward import DEFAULT_TRAIN_REWARD, TrainingReward
 from .controllers import Controller
 
 __all__ = ["DecisionBatch", "PolicyFn", "run_episodes", "SingleUAV"]

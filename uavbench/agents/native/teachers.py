@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from ...core.layout import Layout
 from ...core.params import SystemParams
-from .._grid import manhattan
+from ...core.grid import manhattan
 
 __all__ = ["Teacher", "GreedyTeacher", "TourTeacher", "TEACHERS", "make_teacher"]
 
@@ -68,7 +68,7 @@ class TourTeacher(Teacher):
         key = layout.positions.tobytes()
         table = self._cache.get(key)
         if table is None:
-            from ..tour import plan_cycle
+            from ..references.tour import plan_cycle
 
             cycle = plan_cycle(layout, params, **self.options)
             cells = np.arange(params.n_cells)

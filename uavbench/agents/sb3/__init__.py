@@ -14,7 +14,7 @@ configs/<algo>.toml):
     ppo-shared            parameter-shared PPO over K UAVs, from scratch
 
 The single-UAV agents take the option `overrides={"network": "cnn"}` (a small CNN over the grid
-observation, `cnn_extractor.py`); `uavbench.agents.cnn_variants` holds them as classes for `uavbench run`.
+observation, `cnn_extractor.py`); `uavbench.agents.sb3.cnn_variants` holds them as classes for `uavbench run`.
 
 Importing this package is cheap: torch and SB3 are imported when an agent is first made.
 Everything is documented in docs/baselines.md; hyperparameters in uavbench/agents/configs/.

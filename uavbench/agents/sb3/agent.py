@@ -30,7 +30,7 @@ from ...core.params import SystemParams
 from ...envs.vector import AoIVectorEnv
 from ...tasks.types import Task
 from ..base import Agent, AgentContext
-from ..sampling import sample_from_logits
+from ..training.sampling import sample_from_logits
 from .budget import CurvePoint, CurveRecorder, curve_steps, train_off_policy, train_on_policy
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from .config import ALGOS, SB3Config, load_config

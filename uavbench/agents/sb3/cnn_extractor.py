@@ -1,6 +1,6 @@
 """`GridCNN`: the SB3 features extractor of the `network = "cnn"` baselines, over the grid observation.
 
-The conv stack of `uavbench.agents.grid_conv`, the one MLDRL's CNN uses: 3 x 3 convolutions with
+The conv stack of `uavbench.agents.training.grid_conv`, the one MLDRL's CNN uses: 3 x 3 convolutions with
 padding 1 and tanh, strides 2, 2, then 1, flattened (800 features on a 20 x 20 grid). The policy's
 `net_arch` layers and heads sit on top of it, as they sit on the observation for the MLP.
 """
@@ -13,7 +13,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
-from ..grid_conv import CONV_CHANNELS, KERNEL, PADDING, conv_features, conv_layers
+from ..training.grid_conv import CONV_CHANNELS, KERNEL, PADDING, conv_features, conv_layers
 
 __all__ = ["GridCNN"]
 

@@ -38,14 +38,14 @@ OWN_KEYS: dict[str, str] = {
     "n_envs": "env copies stepped together (one batched simulator)",
     "net_arch": "hidden layer sizes of the policy (and value) network (with network 'cnn': on top of the conv stack)",
     "network": "'mlp' (net_arch over the paper observation, default) or 'cnn' (the grid observation through "
-               "the conv stack of uavbench.agents.grid_conv, then net_arch; single-UAV agents only)",
+               "the conv stack of uavbench.agents.training.grid_conv, then net_arch; single-UAV agents only)",
     "activation": "activation of the hidden layers: 'tanh' or 'relu'",
     "gamma_per_move": "fleet PPO: discount per own move; SB3's per-epoch gamma is its K-th root",
     "gae_lambda_per_move": "fleet PPO: GAE lambda per own move; SB3's per-epoch lambda is its K-th root",
     "exploration_steps": "DQN: env steps over which epsilon decays (absolute: chunked adaptation keeps one schedule)",
     "curve_points": "evaluations along the adaptation (the learning curve), the zero-shot one included",
     "train_reward": "what the agent trains on: 'aoi_drop' (J-aligned, default) or 'paper' (eq. 14); "
-                    "uavbench.agents.training_reward",
+                    "uavbench.agents.training.training_reward",
     "normalize_reward": "scale training rewards by a running std of the discounted return (SB3 VecNormalize)",
     "act_mode": "how act() picks actions: 'greedy' (argmax) or 'sample' (from the policy, seeded by the harness)",
 }
@@ -194,13 +194,13 @@ def load_config(
     if activation not in ("tanh", "relu"):
         raise ValueError(f"{path}: activation must be 'tanh' or 'relu', got {activation!r}")
     own = {k: merged.pop(k) for k in list(merged) if k in OWN_KEYS}
-    from ..training_reward import DEFAULT_TRAIN_REWARD, check_train_reward
+    from ..training.training_reward import DEFAULT_TRAIN_REWARD, check_train_reward
 
     check_train_reward(own.setdefault("train_reward", DEFAULT_TRAIN_REWARD), f"{path}: train_reward")
     if own.setdefault("act_mode", "greedy") not in ("greedy", "sample"):
         raise ValueError(f"{path}: act_mode must be 'greedy' or 'sample', got {own['act_mode']!r}")
     if "network" in own:
-        from ..grid_conv import check_network
+        from ..training.grid_conv import check_network
 
         check_network(own["network"], f"{path}: network")
     if not isinstance(own.setdefault("normalize_reward", False), bool):

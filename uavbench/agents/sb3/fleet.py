@@ -38,7 +38,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from ...core.params import SystemParams
 from ...envs.parallel import AoIParallelEnv
 from ...core.rewards import REWARDS
-from ..training_reward import TrainingReward, check_train_reward
+from ..training.training_reward import TrainingReward, check_train_reward
 from .vec_env import LayoutPool
 
 __all__ = ["FleetSB3VecEnv", "DropReadyFlag", "ReadyMaskedPolicy", "with_ready_flag"]

@@ -27,7 +27,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from ...core.params import SystemParams
 from ...envs.single import AoIEnv
 from ...envs.vector import AoIVectorEnv
-from ..training_reward import TrainingReward
+from ..training.training_reward import TrainingReward
 
 __all__ = ["LayoutPool", "AoISB3VecEnv", "EpisodeStatsWrapper", "make_dummy_vec_env"]
 
@@ -76,7 +76,7 @@ class AoISB3VecEnv(VecEnv):
       n_envs: number of copies (default: `len(layouts)`).
       obs_mode: "paper" (default) or "grid".
       train_reward: the reward handed to SB3, a name in `uavbench.REWARDS`: None or "paper" (the env's eq. 14) or
-        "aoi_drop" (`uavbench.agents.training_reward`). Episode returns `r` in the infos are
+        "aoi_drop" (`uavbench.agents.training.training_reward`). Episode returns `r` in the infos are
         always the env's eq. 14 returns, whatever the agent trains on.
 
     `decisions` counts env steps (one per copy per `step`: every copy's UAV decides at every

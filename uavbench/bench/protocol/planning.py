@@ -13,7 +13,7 @@ from dataclasses import asdict
 from typing import Any
 
 from ...agents.evaluate import evaluate, task_bound
-from ...agents.random_agent import RandomAgent
+from ...agents.references.random_agent import RandomAgent
 from ..results.provenance import manifest_hash, package_versions
 from ..results.records import PROTOCOL, eval_seed
 from ..results.store import Store

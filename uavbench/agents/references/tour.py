@@ -23,12 +23,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.grid import HANGAR_CELL, neighbour_table
-from ..core.layout import Layout
-from ..core.params import SystemParams
-from ._grid import in_area_action, manhattan, step_toward
-from .base import Agent, AgentContext
-from .tsp import solve_tour
+from ...core.grid import HANGAR_CELL, neighbour_table
+from ...core.layout import Layout
+from ...core.params import SystemParams
+from ...core.grid import in_area_action, manhattan, step_toward
+from ..base import Agent, AgentContext
+from ...tasks.tsp import solve_tour
 
 __all__ = ["TourAgent", "plan_cycle", "choose_entries"]
 

@@ -22,8 +22,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ._grid import manhattan, step_toward
-from .base import Agent, AgentContext
+from ...core.grid import manhattan, step_toward
+from ..base import Agent, AgentContext
 
 __all__ = ["GreedyMaxAoIAgent"]
 

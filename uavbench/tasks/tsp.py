@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._grid import distance_matrix
+from ..core.grid import distance_matrix
 
 __all__ = ["TourSolution", "solve_tour", "tour_length", "local_search"]
 

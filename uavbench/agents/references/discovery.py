@@ -23,14 +23,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.grid import cell_centres
-from ..core.layout import Layout, compile_layout
-from ..core.params import SystemParams
-from ._grid import manhattan, step_toward
-from .base import Agent, AgentContext
+from ...core.grid import cell_centres
+from ...core.layout import Layout, compile_layout
+from ...core.params import SystemParams
+from ...core.grid import manhattan, step_toward
+from ..base import Agent, AgentContext
 from .greedy import GreedyMaxAoIAgent
 from .tour import TourAgent, choose_entries, plan_cycle
-from .tsp import solve_tour
+from ...tasks.tsp import solve_tour
 
 __all__ = ["StaleTourAgent", "BeliefGreedyAgent", "ReplanTourAgent", "layout_of_cells", "merge_with_memory"]
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 from typing import Any, Sequence
 
 __all__ = ["NETWORKS", "CONV_CHANNELS", "KERNEL", "PADDING", "conv_strides", "conv_layers", "conv_features",
-           "check_network", "check_channels"]
+           "check_network", "check_channels", "only_cnn"]
 
 #: The network kinds of the learned references: the paper's MLP or the CNN over the grid.
 NETWORKS: tuple[str, ...] = ("mlp", "cnn")
@@ -37,6 +37,13 @@ def check_network(value: Any, where: str) -> str:
     if value not in NETWORKS:
         raise ValueError(f"{where} must be one of {NETWORKS}, got {value!r}")
     return str(value)
+
+
+def only_cnn(value: Any, who: str) -> None:
+    """A ValueError unless `value` is "cnn": `who` is a CNN variant of a learned reference."""
+    if value != "cnn":
+        raise ValueError(f"{who} is the CNN variant (network='cnn'), got network={value!r}; use the registered "
+                         "agent for the MLP")
 
 
 def check_channels(value: Any, where: str) -> tuple[int, ...]:

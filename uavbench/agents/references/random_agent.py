@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .base import Agent, AgentContext
+from ..base import Agent, AgentContext
 
 __all__ = ["RandomAgent"]
 

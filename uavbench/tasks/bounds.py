@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..core.grid import HANGAR_CELL
 from ..core.layout import Layout, compile_layout
 from ..core.params import SystemParams
-from ._grid import distance_matrix
+from ..core.grid import distance_matrix
 
 __all__ = [
     "BoundResult",

@@ -28,8 +28,8 @@ from typing import Any, Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.params import SystemParams
-from ..core.rewards import REWARDS, RewardStep, evaluate_reward
+from ...core.params import SystemParams
+from ...core.rewards import REWARDS, RewardStep, evaluate_reward
 
 __all__ = ["TRAIN_REWARDS", "DEFAULT_TRAIN_REWARD", "TrainingReward", "check_train_reward"]
 

@@ -22,7 +22,7 @@ from typing import Any, Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.params import SystemParams
+from ...core.params import SystemParams
 
 __all__ = ["MacroAoIDrop", "MacroCost", "MACRO_REWARDS", "make_macro_reward"]
 
