@@ -20,6 +20,7 @@ import torch
 from numpy.typing import NDArray
 from torch import Tensor
 
+from ..training.gae import gae as shared_gae
 from ..training.training_reward import TrainingReward
 from .mlp_policy import ObsCodec
 from .timing import clock
@@ -137,19 +138,11 @@ def gae(rew: NDArray[np.float32], values: NDArray[np.float32], last_values: NDAr
         ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """Generalised advantage estimates (T, B) and returns (advantage + value), zero past each copy's end.
 
-    A copy's step `length - 1` is its last: the next value is 0 if it terminated, else its
-    bootstrap value `last_values` (truncated by the budget).
+    `uavbench.agents.training.gae` over the rollout's copies, one episode each: a copy's step
+    `length - 1` is its last, the next value 0 if it terminated, else its bootstrap value
+    `last_values` (truncated by the budget).
     """
-    t_max, b = rew.shape
-    adv = np.zeros((t_max, b), dtype=np.float32)
-    nxt_adv = np.zeros(b, dtype=np.float32)
-    boot = np.where(terminated, 0.0, last_values).astype(np.float32)
-    for t in range(t_max - 1, -1, -1):
-        is_last = t == length - 1
-        inside = t < length
-        v_next = np.where(is_last, boot, values[t + 1] if t + 1 < t_max else 0.0)
-        delta = rew[t] + gamma * v_next - values[t]
-        a = delta + gamma * lam * np.where(is_last, 0.0, nxt_adv)
-        adv[t] = np.where(inside, a, 0.0)
-        nxt_adv = adv[t]
-    return adv, adv + np.where(np.arange(t_max)[:, None] < length[None, :], values, 0.0).astype(np.float32)
+    t_max = rew.shape[0]
+    steps = np.arange(t_max)[:, None]
+    return shared_gae(rew, values, steps == length[None, :] - 1, gamma, lam, valid=steps < length[None, :],
+                      bootstrap=np.where(terminated, 0.0, last_values))

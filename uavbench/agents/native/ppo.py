@@ -28,6 +28,8 @@ from torch import nn
 from ...core.dynamics import BatchedSim
 from ...core.layout import Layout, compile_layout
 from ...core.params import SystemParams
+from ..training.gae import gae as shared_gae
+from ..training.gae import time_major
 from ..training.sampling import sample_from_logits
 from ..training.training_reward import DEFAULT_TRAIN_REWARD, check_train_reward
 from .rollout import DecisionBatch, run_episodes
@@ -84,25 +86,24 @@ class PPOConfig:
 
 
 def gae(batch: DecisionBatch, gamma: float, lam: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """(advantages, returns) of every decision: GAE over each copy's decisions in order (see module doc)."""
-    n = len(batch)
-    adv = np.zeros(n)
-    value = batch.value.astype(np.float64)
-    order = np.lexsort((np.arange(n), batch.env))
-    next_adv = 0.0
-    next_value = 0.0
-    prev_env = -1
-    for i in order[::-1]:
-        env = batch.env[i]
-        if env != prev_env or batch.last[i]:
-            next_adv, next_value = 0.0, 0.0
-        prev_env = env
-        disc = gamma ** batch.moves[i]
-        delta = batch.reward[i] + disc * next_value - value[i]
-        next_adv = delta + disc * lam * next_adv
-        next_value = value[i]
-        adv[i] = next_adv
-    return adv, adv + value
+    """(advantages, returns) of every decision: `uavbench.agents.training.gae` over each chain's decisions in
+    order (a copy's, or a UAV's), a decision of k moves discounting its successor by gamma^k (see module doc)."""
+    row, col, t_max, b = time_major(batch.env)
+    moves, which = np.unique(batch.moves, return_inverse=True)
+    discount = np.array([gamma ** m for m in moves], dtype=np.float64)[which]
+
+    def grid(x: NDArray, fill: Any) -> NDArray:
+        out = np.full((t_max, b), fill, dtype=x.dtype)
+        out[row, col] = x
+        return out
+
+    valid = grid(np.ones(len(batch), dtype=bool), False)
+    last = grid(np.asarray(batch.last, dtype=bool), False)
+    last[:-1] |= valid[:-1] & ~valid[1:]  # a chain's final decision: nothing follows it
+    last[-1:] |= valid[-1:]
+    adv, ret = shared_gae(grid(batch.reward.astype(np.float64), 0.0), grid(batch.value.astype(np.float64), 0.0), last,
+                          grid(discount, 1.0), lam, valid=valid)
+    return adv[row, col], ret[row, col]
 
 
 def _concat(parts: list[tuple[dict[str, NDArray], NDArray, NDArray]]) -> tuple[dict[str, NDArray], NDArray, NDArray]:
