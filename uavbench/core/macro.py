@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .dynamics import BatchedSim, current_step_hook
+from .grid import ACTION_DOWN, ACTION_LEFT, ACTION_RIGHT, ACTION_UP
 from .macro_kernel import fly_kernel
 
 __all__ = ["ACTION_MODES", "CELL_MASKS", "MacroFlight", "MacroResult", "check_action_mode", "check_cell_mask",
@@ -32,9 +33,6 @@ ACTION_MODES: tuple[str, ...] = ("step", "cell")
 CELL_MASKS: tuple[str, ...] = ("any", "occupied")
 #: The one action a flying (not deciding) UAV's mask allows; the env ignores it (as in step mode).
 PLACEHOLDER_CELL = 0
-
-_UP, _DOWN, _LEFT, _RIGHT = 0, 1, 2, 3
-
 
 def check_action_mode(action_mode: object) -> str:
     """`action_mode` if it is one of `ACTION_MODES`, else a ValueError naming the choices."""
@@ -56,7 +54,8 @@ def path_move(cell: NDArray[np.int64], target: NDArray[np.int64], cells_per_side
     c = cells_per_side
     dcol = target % c - cell % c
     drow = target // c - cell // c
-    return np.where(dcol > 0, _RIGHT, np.where(dcol < 0, _LEFT, np.where(drow < 0, _DOWN, _UP))).astype(np.int64)
+    return np.where(dcol > 0, ACTION_RIGHT, np.where(dcol < 0, ACTION_LEFT,
+                                                 np.where(drow < 0, ACTION_DOWN, ACTION_UP))).astype(np.int64)
 
 
 def allowed_cells(cell_mask: str, believed_cell: NDArray[np.int64], n_cells: int) -> NDArray[np.bool_]:

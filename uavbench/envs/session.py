@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from ..core.belief import KnowledgeView
 from ..core.dynamics import BatchedSim
+from ..core.grid import N_MOVES
 from ..core.macro import MacroFlight
 from ..core.observe import make_observer
 from ..core.rewards import RewardTracker
@@ -59,7 +60,7 @@ def check_action(action: Any, who: str, n: int = 4) -> int:
     if not isinstance(action, (int, np.integer)):
         raise TypeError(f"action of {who} must be an integer in {top}, got {type(action).__name__} {action!r}")
     if not 0 <= int(action) < n:
-        what = "(up, down, left, right)" if n == 4 else "(a target cell, row * C + col; action_mode='cell')"
+        what = "(up, down, left, right)" if n == N_MOVES else "(a target cell, row * C + col; action_mode='cell')"
         raise ValueError(f"action of {who} must be in {top} {what}, got {int(action)}")
     return int(action)
 
@@ -121,7 +122,7 @@ class SimSession:
         priors = None if scenario.prior is None else [scenario.prior]
         self.sim = BatchedSim([scenario.positions], scenario.params, n_uavs=scenario.n_uavs, priors=priors)
         self.macro = MacroFlight(self.sim, scenario.cell_mask) if scenario.action_mode == "cell" else None
-        self.n_actions = 4 if self.macro is None else self.macro.n_actions
+        self.n_actions = N_MOVES if self.macro is None else self.macro.n_actions
         self._masks: NDArray[np.int8] | None = None
         self.observer = make_observer(self.sim, scenario.obs_mode)
         self.reward = RewardTracker(scenario.reward, scenario.params, 1)

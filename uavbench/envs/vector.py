@@ -12,7 +12,7 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import ArrayLike
 
 from ..core.dynamics import BatchedSim
-from ..core.grid import validate_positions
+from ..core.grid import N_MOVES, validate_positions
 from ..core.macro import MacroFlight
 from ..core.observe import make_observer
 from ..core.rewards import RewardTracker
@@ -93,7 +93,7 @@ class AoIVectorEnv(VectorEnv):
         self._sim = BatchedSim(maps, scenario.params, n_uavs=1, priors=prior_maps)
         self._observer = make_observer(self._sim, scenario.obs_mode)
         self._macro = MacroFlight(self._sim, scenario.cell_mask) if scenario.action_mode == "cell" else None
-        self._n_actions = 4 if self._macro is None else self._macro.n_actions
+        self._n_actions = N_MOVES if self._macro is None else self._macro.n_actions
         self._reward = RewardTracker(scenario.reward, scenario.params, self.num_envs)
         low, high = self._observer.low_high()
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)

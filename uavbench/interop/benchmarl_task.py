@@ -35,7 +35,7 @@ from benchmarl.environments.common import Task, TaskClass  # noqa: E402
 from benchmarl.experiment import Experiment, ExperimentConfig  # noqa: E402
 from benchmarl.models import model_config_registry  # noqa: E402
 
-from ._threads import torch_threads  # noqa: E402
+from ..agents.training.threads import torch_threads  # noqa: E402
 from .torchrl_agent import TorchRLPolicyAgent  # noqa: E402
 from .torchrl_env import GROUP, make_torchrl_env  # noqa: E402
 

@@ -23,7 +23,7 @@ from ..agents.base import Agent, AgentContext
 from ..core.macro import allowed_cells, cell_masks, check_action_mode, check_cell_mask, path_move
 from ..envs.session import PLACEHOLDER_ACTION
 from ._deps import require
-from ._threads import torch_threads
+from ..agents.training.threads import torch_threads
 
 __all__ = ["TorchRLPolicyAgent", "action_mask_from_ready"]
 

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..core.dynamics import BatchedSim
+from ..core.grid import N_MOVES
 from ..core.macro import MacroFlight
 from ..core.observe import make_observer
 from ..core.rewards import RewardTracker
@@ -99,7 +100,7 @@ class BatchedAoIEnv(EnvBase):
         self._observer = make_observer(self._sim, scenario.obs_mode)
         self._macro = MacroFlight(self._sim, scenario.cell_mask) if scenario.action_mode == "cell" else None
         self._reward = RewardTracker(scenario.reward, scenario.params, b)   # reward=: a name in uavbench.REWARDS
-        self.n_actions = 4 if self._macro is None else self._macro.n_actions
+        self.n_actions = N_MOVES if self._macro is None else self._macro.n_actions
         self.n_agents = k
         self.agent_names = [f"uav_{i}" for i in range(k)]
         self.group_map = {GROUP: list(self.agent_names)}

@@ -68,6 +68,10 @@ def test_editing_one_agent_changes_only_the_run_ids_of_the_agents_its_code_reach
     assert changed("configs/dqn.toml") == {"tldqn", "dqn"}
     tour = changed("references/tour.py")  # the tour is code of the agents that plan or explore with it
     assert {"tour", "tour-stale", "tour-replan", "cellpick"} <= tour and not tour & (sb3 | {"random", "mldrl"})
+    assert changed("../tasks/tsp.py") == tour  # the OR-Tools glue the tour plans with (in the tasks since issue 23)
+    references = {"random", "greedy-max-aoi", "tour", "tour-stale", "tour-replan", "greedy-belief"}
+    gae = changed("training/gae.py")  # shared training plumbing: the learners that call it, none of the references
+    assert {"cellpick", "mldrl", "mldrl-cell"} <= gae and not gae & (references | sb3)
     assert changed("base.py") == set(before)  # the interface every agent imports
 
 

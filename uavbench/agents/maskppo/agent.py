@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
-import torch as th
 from gymnasium import spaces
 from numpy.typing import NDArray
 from sb3_contrib import MaskablePPO
@@ -31,8 +30,10 @@ from ...core.params import SystemParams
 from ...tasks.types import Task
 from ..base import Agent, AgentContext
 from ..checkpoint import TORCH_FILE, CheckpointError, library_versions, load_checkpoint_dir, save_checkpoint_dir
+from ..sb3.targets import check_budget, training_summary
 from ..spec import builtin_preset
-from ..sb3.targets import check_budget, discover_venv, resolve_target, training_summary
+from ..training.targets import discover_venv, resolve_target
+from ..training.threads import torch_threads
 from .candidates import candidate_mask
 from .config import MASKPPO_DEFAULTS, sb3_kwargs
 from .policy import CellPointerPolicy
@@ -108,31 +109,27 @@ class MaskPPOAgent(Agent):
         return new
 
     # ------------------------------------------------------------------ training
-    def _threads(self) -> None:
-        if self.threads is not None:
-            th.set_num_threads(int(self.threads))
-
     def _train(self, layouts: Sequence[NDArray[np.float64]], params: SystemParams, budget: int,
                make_venv: Callable[..., Any] | None = None) -> tuple[int, list[dict[str, Any]]]:
         """Train (continuing from the current policy, if any) on `layouts` for at most `budget` moves."""
-        self._threads()
-        env = CellSB3VecEnv(layouts, params, cell_mask=self.cell_mask, candidates=int(self.config["candidates"]),
-                            reward=str(self.config["reward"]), make_venv=make_venv)
-        episodes: list[dict[str, Any]] = []
-        if budget < env.max_moves_per_step:  # not even one step fits
+        with torch_threads(self.threads):
+            env = CellSB3VecEnv(layouts, params, cell_mask=self.cell_mask, candidates=int(self.config["candidates"]),
+                                reward=str(self.config["reward"]), make_venv=make_venv)
+            episodes: list[dict[str, Any]] = []
+            if budget < env.max_moves_per_step:  # not even one step fits
+                env.close()
+                if self._policy is None:
+                    self._policy = self._fresh_policy(params.n_cells)
+                return 0, episodes
+            model = MaskablePPO(CellPointerPolicy, env, seed=self.seed, device=self.device,
+                                policy_kwargs={"hidden": int(self.config["hidden"])}, **sb3_kwargs(self.config))
+            if self._policy is not None:
+                model.policy.load_state_dict(self._policy.state_dict())
+            model.learn(total_timesteps=10**12, callback=_MoveBudget(env, budget, episodes))
+            self._policy, self._n_cells = model.policy, params.n_cells
+            self._policy.set_training_mode(False)
             env.close()
-            if self._policy is None:
-                self._policy = self._fresh_policy(params.n_cells)
-            return 0, episodes
-        model = MaskablePPO(CellPointerPolicy, env, seed=self.seed, device=self.device,
-                            policy_kwargs={"hidden": int(self.config["hidden"])}, **sb3_kwargs(self.config))
-        if self._policy is not None:
-            model.policy.load_state_dict(self._policy.state_dict())
-        model.learn(total_timesteps=10**12, callback=_MoveBudget(env, budget, episodes))
-        self._policy, self._n_cells = model.policy, params.n_cells
-        self._policy.set_training_mode(False)
-        env.close()
-        return env.moves, episodes
+            return env.moves, episodes
 
     def pretrain(self, train_tasks: Sequence[Task], env_factory: Callable[..., Any] | None = None,
                  budget_steps: int | None = None) -> dict[str, Any]:
@@ -190,9 +187,9 @@ class MaskPPOAgent(Agent):
             b, k = cell.shape
             masks = candidate_mask(x.reshape((b * k,) + x.shape[2:]), cell_masks(allowed, cell, deciding).reshape(b * k, -1),
                                    int(self.config["candidates"]))
-            self._threads()
-            chosen, _ = self._policy.predict(x.reshape((b * k,) + x.shape[2:]), deterministic=True,
-                                             action_masks=masks.reshape(b * k, -1))
+            with torch_threads(self.threads):
+                chosen, _ = self._policy.predict(x.reshape((b * k,) + x.shape[2:]), deterministic=True,
+                                                 action_masks=masks.reshape(b * k, -1))
             chosen = np.asarray(chosen, dtype=np.int64).reshape(b, k)
             self._target[deciding] = chosen[deciding]
         return path_move(cell, self._target, know.cells_per_side)

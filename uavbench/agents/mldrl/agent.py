@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from ..base import Agent, AgentContext
 from ..training.sampling import sample_from_logits
+from ..training.targets import is_task
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from .config import MLDRLConfig
 from .policy_kinds import forward_obs, obs_mode_of
@@ -173,7 +174,7 @@ class MLDRLAgent(Agent):
         b = self.config.adapt_batch
         mode = self.obs_mode
         base = getattr(target, "unwrapped", target)
-        if hasattr(target, "after") and hasattr(target, "params") and hasattr(target, "layout"):  # a Task
+        if is_task(target):
             params = self._params(target)
             layout = np.asarray(target.agent_layout, dtype=np.float64)
             make = lambda: AoIVectorEnv(b, layouts=[layout] * b, params=params, obs_mode=mode,  # noqa: E731

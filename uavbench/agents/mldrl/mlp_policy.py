@@ -28,12 +28,14 @@ import torch
 from numpy.typing import NDArray
 from torch import Tensor
 
+from ...core.grid import N_MOVES
+
 __all__ = ["ObsCodec", "Params", "orthogonal", "init_mlp", "prepare", "mlp", "mlp_dense", "grouped_weights",
            "grouped_mlp",
            "log_probs", "categorical_kl", "n_params"]
 
 Params = dict[str, Tensor]
-N_ACTIONS = 4
+N_ACTIONS = N_MOVES
 
 
 @dataclass(frozen=True)

@@ -14,8 +14,8 @@ the layouts they are handed (the harness meters every simulator step); single-UA
 from __future__ import annotations
 
 import os
-from contextlib import contextmanager
-from typing import Any, Callable, Iterator, Sequence
+from contextlib import AbstractContextManager
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import torch
@@ -24,17 +24,18 @@ from numpy.typing import NDArray
 from ...core.observe import grid_obs_of_cells
 from ...core.params import SystemParams
 from ..base import Agent, AgentContext
-from ..references.discovery import ReplanTourAgent, layout_of_cells, merge_with_memory
 from ..checkpoint import CheckpointError, library_versions, load_checkpoint_dir, save_checkpoint_dir
-from ..training.sampling import sample_from_logits
+from ..references.discovery import ReplanTourAgent, layout_of_cells, merge_with_memory
 from ..spec import builtin_preset
+from ..training.sampling import sample_from_logits
+from ..training.targets import hides_its_map, resolve_target
+from ..training.threads import torch_threads
 from .config import NativeConfig
 from .controllers import CELL_FEATURES, CellController, MoveController
 from .fleet import FLEET_FEATURES, FleetCellController, FleetGreedyTeacher
 from .networks import CellScorer, MovePolicy
 from .ppo import NativeTrainer
 from . import IMITATION_NOTE
-from .targets import hides_its_map, layout_params_uavs
 from .teachers import make_teacher
 
 __all__ = ["NativeAgent", "FORMAT", "FORMAT_VERSION", "META_FILE"]
@@ -135,16 +136,9 @@ class NativeAgent(Agent):
         return NativeTrainer(self.net, self._make_controller, params, ppo, seed=seed, teacher=teacher,
                              n_uavs=self.n_uavs)
 
-    @contextmanager
-    def _threads(self) -> Iterator[None]:
+    def _threads(self) -> AbstractContextManager[None]:
         """torch's thread count set to `config.threads` for the block (when set), then restored."""
-        before = torch.get_num_threads()
-        if self.config.threads:
-            torch.set_num_threads(int(self.config.threads))
-        try:
-            yield
-        finally:
-            torch.set_num_threads(before)
+        return torch_threads(self.config.threads)
 
     def _training_inputs(self, train_tasks: Sequence[Any], env_factory: Any, budget_steps: int | None
                          ) -> tuple[int, SystemParams, list[NDArray[np.float64]]]:
@@ -199,7 +193,7 @@ class NativeAgent(Agent):
         the "discover" information model (a v1 task), whose map it is not given, it explores the
         task first and fine-tunes on the map it found (`_adapt_discovering`, docs/native.md).
         """
-        layout, params, n_uavs = layout_params_uavs(env)
+        layout, params, n_uavs, _ = resolve_target(env)
         self._set_uavs({n_uavs})
         if not self.config.adapt:
             return []

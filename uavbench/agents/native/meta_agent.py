@@ -20,11 +20,11 @@ from torch.func import functional_call
 from ...core.params import SystemParams
 from ..checkpoint import CheckpointError, library_versions, load_checkpoint_dir, save_checkpoint_dir
 from ..spec import builtin_preset
+from ..training.targets import hides_its_map, single_uav_target
 from . import META_NOTE
 from .agent import FORMAT, FORMAT_VERSION, META_FILE, NativeAgent
 from .cell_meta import CellMetaConfig, CellMetaTrainer
 from .config import NativeConfig
-from .targets import hides_its_map, layout_and_params
 
 __all__ = ["MLDRLCellAgent"]
 
@@ -112,7 +112,7 @@ class MLDRLCellAgent(NativeAgent):
         """The inner update rule on the new layout (batches of `adapt_batch` episodes); a new layout starts
         again from the meta-parameters, the same one continues. Under the "discover" information model
         (a v1 task) it explores first and runs the inner rule on the map it found (docs/native.md)."""
-        layout, params = layout_and_params(env)
+        layout, params = single_uav_target(env, "this native agent", " (cellpick-fleet drives fleets)")
         if not self.config.adapt:
             return []
         if self.trainer is None:

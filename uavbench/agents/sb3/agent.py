@@ -26,17 +26,19 @@ import torch as th
 from numpy.typing import ArrayLike, NDArray
 from stable_baselines3.common.policies import BasePolicy
 
+from ...core.grid import N_MOVES
 from ...core.params import SystemParams
 from ...envs.vector import AoIVectorEnv
 from ...tasks.types import Task
 from ..base import Agent, AgentContext
 from ..training.sampling import sample_from_logits
+from ..training.targets import discover_venv, resolve_target
 from .budget import CurvePoint, CurveRecorder, curve_steps, train_off_policy, train_on_policy
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from .config import ALGOS, SB3Config, load_config
 from .fleet import ReadyMaskedPolicy
 from .models import ACTIVATIONS, arch_kwargs, make_model, standalone_policy
-from .targets import discover_venv, check_budget, meters_budget, resolve_target, target_key, training_summary
+from .targets import check_budget, meters_budget, target_key, training_summary
 from .vec_env import AoISB3VecEnv
 
 __all__ = ["SB3Agent", "resolve_target", "Evaluation"]
@@ -388,7 +390,7 @@ class SB3Agent(Agent):
             "fleet": self.fleet, "tier": self.tier, "seed": self.seed, "obs_dim": self._obs_dim,
             "obs_shape": list(self._obs_shape), "network": self.network, "obs_mode": self.obs_mode,
             "overrides": self.overrides,
-            "n_uavs": self._n_uavs, "n_actions": 4, "net_arch": list(self._arch[0]), "activation": self._arch[1],
+            "n_uavs": self._n_uavs, "n_actions": N_MOVES, "net_arch": list(self._arch[0]), "activation": self._arch[1],
             "config": {phase: c.to_dict() for phase, c in self._configs.items()}, "history": self.history,
             "curve": [p.to_dict() for p in self.curve],
         }

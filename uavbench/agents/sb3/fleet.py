@@ -35,6 +35,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import VecEnv
 
+from ...core.grid import N_MOVES
 from ...core.params import SystemParams
 from ...envs.parallel import AoIParallelEnv
 from ...core.rewards import REWARDS
@@ -132,7 +133,7 @@ class FleetSB3VecEnv(VecEnv):
         base = self.envs[0].observation_space(self.envs[0].possible_agents[0])
         obs_space = spaces.Box(np.append(base.low, 0.0).astype(np.float32),
                                np.append(base.high, 1.0).astype(np.float32), dtype=np.float32)
-        super().__init__(n * k, obs_space, spaces.Discrete(4))
+        super().__init__(n * k, obs_space, spaces.Discrete(N_MOVES))
         self.agents = list(self.envs[0].possible_agents)
         self._obs = np.zeros((n * k, obs_space.shape[0]), dtype=np.float32)
         self._ready = np.ones((n, k), dtype=bool)

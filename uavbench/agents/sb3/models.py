@@ -15,6 +15,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 from stable_baselines3.common.vec_env import VecNormalize
 from stable_baselines3.dqn.policies import DQNPolicy
 
+from ...core.grid import N_MOVES
 from .budget import StepsExploration, fit_rollout
 from .cnn_extractor import GridCNN
 from .config import SB3Config
@@ -71,10 +72,10 @@ def standalone_policy(algo: str, fleet: bool, obs_shape: Sequence[int], kwargs: 
     obs_space = spaces.Box(-np.inf, np.inf, shape=tuple(int(s) for s in obs_shape), dtype=np.float32)
     lr = lambda _: 0.0  # noqa: E731 - never trained through this policy's optimiser
     if algo == "dqn":
-        policy = DQNPolicy(obs_space, spaces.Discrete(4), lr, **kwargs)
+        policy = DQNPolicy(obs_space, spaces.Discrete(N_MOVES), lr, **kwargs)
     elif fleet:
-        policy = ReadyMaskedPolicy(obs_space, spaces.Discrete(4), lr, features_extractor_class=DropReadyFlag,
+        policy = ReadyMaskedPolicy(obs_space, spaces.Discrete(N_MOVES), lr, features_extractor_class=DropReadyFlag,
                                    **kwargs)
     else:
-        policy = ActorCriticPolicy(obs_space, spaces.Discrete(4), lr, **kwargs)
+        policy = ActorCriticPolicy(obs_space, spaces.Discrete(N_MOVES), lr, **kwargs)
     return policy.to(device)

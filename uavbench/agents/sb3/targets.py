@@ -1,45 +1,17 @@
-"""What the SB3 baselines are given to learn on: the adaptation target (layout, parameters, K, task id),
-its key, and the env-step budgets they are handed (checked, metered, summarised)."""
+"""What the SB3 baselines are given to learn on: the key of an adaptation target (the target itself is read by
+`uavbench.agents.training.targets`), and the env-step budgets they are handed (checked, metered, summarised)."""
 
 from __future__ import annotations
 
 import math
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ...core.params import SystemParams
-from ...tasks.types import Task
 
-__all__ = ["discover_venv", "resolve_target", "target_key", "meters_budget", "check_budget", "training_summary"]
-
-
-def resolve_target(target: Any) -> tuple[NDArray[np.float64], SystemParams, int, str | None]:
-    """(layout, params, K, task id) of what `adapt` is given: a `Task` (its post-disaster
-    layout) or any uavbench env (its scenario's layout: copy 0's for a multi-layout vector env)."""
-    if isinstance(target, Task):
-        return np.asarray(target.agent_layout), target.params, target.n_uavs, target.task_id
-    base = getattr(target, "unwrapped", target)
-    scenario = getattr(base, "scenario", None)
-    if scenario is None:
-        raise TypeError(f"adapt() needs a uavbench Task or a uavbench env (AoIEnv, AoIVectorEnv, parallel_env), "
-                        f"got {type(target).__name__}")
-    return np.asarray(scenario.positions), scenario.params, scenario.n_uavs, scenario.task_id
-
-
-def discover_venv(target: Any) -> Callable[[int], Any] | None:
-    """Under the "discover" information model the agent does not know the map it adapts to, so it cannot
-    build envs of it: it trains on the target's own envs (`target.make`, the harness's adaptation env).
-    None for a full-information target (the agent builds its own envs of the known map)."""
-    base = getattr(target, "unwrapped", target)
-    scenario = getattr(base, "scenario", None)
-    if scenario is None or getattr(scenario, "information", "full") != "discover":
-        return None
-    if not hasattr(target, "make"):
-        raise ValueError("under the 'discover' information model adapt needs the harness's env (env.make builds "
-                         "envs of the hidden map); a bare env of a v1 task cannot be copied without its map")
-    return lambda n: target.make(kind="vector", num_envs=n, autoreset_mode="same_step")
+__all__ = ["target_key", "meters_budget", "check_budget", "training_summary"]
 
 
 def target_key(layout: NDArray[np.float64], params: SystemParams, n_uavs: int) -> bytes:

@@ -2,9 +2,9 @@
 
 `registered_source(spec)` hashes, as syntax trees without docstrings (a comment or docstring edit
 changes nothing; any change of code does): the agent's spec file, the module its `path` names, the
-modules and files its spec's `code` declares, every module of `uavbench.agents` these import (followed
-module by module, so editing one agent changes only the run ids of the agents whose code reaches it),
-and the simulation core (`uavbench.core`), whose dynamics every score rests on. The result,
+modules and files its spec's `code` declares, every module of `uavbench.agents` and `uavbench.tasks` these
+import (followed module by module, so editing one agent changes only the run ids of the agents whose code
+reaches it; the tasks hold the lower bound and the OR-Tools glue the tour plans with), and the simulation core (`uavbench.core`), whose dynamics every score rests on. The result,
 "code:<sha256>", is the `agent_source` of registered agents in every cell's config hash (docs/protocol.md).
 """
 
@@ -71,14 +71,31 @@ def _agent_parts(dotted: str) -> list[str] | None:
     return parts[2:] if parts[:2] == ["uavbench", "agents"] else None
 
 
+#: The floors whose modules are followed import by import (the core is hashed whole, the env faces not at all).
+_FOLLOWED = ("agents", "tasks")
+
+
 def _package_parts(path: Path) -> list[str]:
-    """The dotted parts (below `uavbench.agents`) of the package that holds the file `path`."""
-    return list(path.parent.relative_to(_AGENTS).parts)
+    """The dotted parts (below `uavbench`) of the package that holds the file `path`."""
+    return list(path.parent.relative_to(_AGENTS.parent).parts)
+
+
+def _followed_file(parts: list[str]) -> Path | None:
+    """The file of the module `uavbench.<parts>` when it lies in a followed floor below its `__init__`, else None."""
+    if len(parts) < 2 or parts[0] not in _FOLLOWED:
+        return None
+    base = _AGENTS.parent.joinpath(*parts)
+    if base.with_suffix(".py").is_file():
+        return base.with_suffix(".py")
+    if (base / "__init__.py").is_file():
+        return base / "__init__.py"
+    return None
 
 
 @lru_cache(maxsize=1024)
 def _imports(path: Path) -> frozenset[Path]:
-    """The files of the `uavbench.agents` modules that `path` imports (relative or absolute, anywhere in it)."""
+    """The files of the `uavbench.agents` and `uavbench.tasks` modules that `path` imports (relative or absolute,
+    anywhere in it): the agents' own code, and what moved to the tasks (the lower bound, the OR-Tools glue)."""
     try:
         tree = ast.parse(path.read_bytes())
     except (SyntaxError, OSError):
@@ -90,20 +107,20 @@ def _imports(path: Path) -> frozenset[Path]:
             if node.level:
                 package = _package_parts(path)
                 if node.level - 1 > len(package):
-                    continue  # above uavbench.agents: the core is hashed whole
+                    continue  # above uavbench
                 base = package[:len(package) - (node.level - 1)] + (node.module.split(".") if node.module else [])
             else:
-                parsed = _agent_parts(node.module or "")
-                if parsed is None:
+                parts = (node.module or "").split(".")
+                if parts[0] != "uavbench":
                     continue
-                base = parsed
+                base = parts[1:]
             targets.append(base)
             targets.extend(base + [alias.name] for alias in node.names)  # `from pkg import module`
         elif isinstance(node, ast.Import):
-            targets.extend(p for p in (_agent_parts(a.name) for a in node.names) if p is not None)
+            targets.extend(a.name.split(".")[1:] for a in node.names if a.name.split(".")[0] == "uavbench")
         for parts in targets:
-            for depth in range(1, len(parts) + 1):  # importing a.b runs a/__init__.py first
-                file = _module_file(parts[:depth])
+            for depth in range(2, len(parts) + 1):  # importing a.b runs a/__init__.py first (not the floor's own)
+                file = _followed_file(parts[:depth])
                 if file is not None:
                     found.add(file)
     return frozenset(found)
