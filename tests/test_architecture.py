@@ -149,3 +149,10 @@ def test_no_metadata_assigned_onto_functions():
 def test_no_file_over_500_lines():
     long = {str(p.relative_to(PACKAGE)) for p in PACKAGE.rglob("*.py") if len(p.read_text().splitlines()) > 500}
     assert not long
+
+
+def test_agents_is_rooms_with_at_most_six_loose_modules():
+    """uavbench/agents/ holds the interface (base, spec, registry, evaluate, checkpoint, saved) and rooms: the
+    references, the shared training plumbing, one sub-package per training stack (docs/architecture.md)."""
+    loose = sorted(p.name for p in (PACKAGE / "agents").glob("*.py") if p.name != "__init__.py")
+    assert len(loose) <= 6, loose
