@@ -112,7 +112,7 @@ class FleetSB3VecEnv(VecEnv):
 
     Observations are the paper observation plus the ready flag (`with_ready_flag`). Rewards:
     with `train_reward="paper"` each UAV's own eq. 14 reward (0 while busy); with "aoi_drop" the
-    fleet's J-aligned AoI-drop reward of the epoch (`training_reward.py`), the same for every
+    fleet's J-aligned AoI-drop reward of the epoch (`training/training_reward.py`), the same for every
     UAV of the copy (a team reward: the packets of an epoch cannot be told apart by UAV, and
     every UAV works for the one objective J). `decisions` counts env steps in the harness's sense
     (one per ready UAV per epoch); `max_decisions_per_step` is the most one `step` can add.
