@@ -33,12 +33,12 @@ PLACEHOLDER_ACTION = 0
 #: With `flat_info=True` the episode statistics so far are in the info as `episode_<name>`.
 EPISODE_PREFIX = "episode_"
 
-_READY_MASK = np.ones(4, dtype=np.int8)
-_BUSY_MASK = np.zeros(4, dtype=np.int8)
+_READY_MASK = np.ones(N_MOVES, dtype=np.int8)
+_BUSY_MASK = np.zeros(N_MOVES, dtype=np.int8)
 _BUSY_MASK[PLACEHOLDER_ACTION] = 1
 
 
-def check_action(action: Any, who: str, n: int = 4) -> int:
+def check_action(action: Any, who: str, n: int = N_MOVES) -> int:
     """Return `action` as an int in 0..n-1, or raise a TypeError/ValueError naming `who`.
 
     `n` is the number of actions: 4 moves (step mode) or the C*C cells (cell mode)."""

@@ -20,10 +20,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..agents.base import Agent, AgentContext
+from ..agents.training.threads import torch_threads
+from ..core.grid import N_MOVES
 from ..core.macro import allowed_cells, cell_masks, check_action_mode, check_cell_mask, path_move
 from ..envs.session import PLACEHOLDER_ACTION
 from ._deps import require
-from ..agents.training.threads import torch_threads
 
 __all__ = ["TorchRLPolicyAgent", "action_mask_from_ready"]
 
@@ -31,7 +32,7 @@ __all__ = ["TorchRLPolicyAgent", "action_mask_from_ready"]
 def action_mask_from_ready(ready: NDArray[np.bool_]) -> NDArray[np.bool_]:
     """(..., K) ready flags -> (..., K, 4) action masks as the env writes them (docs/interop.md)."""
     ready = np.asarray(ready, dtype=bool)
-    mask = np.zeros(ready.shape + (4,), dtype=bool)
+    mask = np.zeros(ready.shape + (N_MOVES,), dtype=bool)
     mask[ready] = True
     mask[~ready, PLACEHOLDER_ACTION] = True
     return mask

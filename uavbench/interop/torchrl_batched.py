@@ -46,7 +46,7 @@ GROUP = "uav"
 #: The per-UAV info entries, float32 except `ready` (bool).
 INFO_KEYS = ("ready", "t", "episode_J")
 
-_BUSY_STEP_MASK = np.zeros(4, dtype=bool)
+_BUSY_STEP_MASK = np.zeros(N_MOVES, dtype=bool)
 _BUSY_STEP_MASK[PLACEHOLDER_ACTION] = True
 
 

@@ -21,9 +21,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from ...core.grid import N_MOVES, neighbour_table, step_toward
 from ...core.params import SystemParams
-from ...core.grid import neighbour_table
-from ...core.grid import step_toward
 
 __all__ = ["Controller", "MoveController", "CellController", "CELL_FEATURES", "cell_features"]
 
@@ -60,7 +59,7 @@ class MoveController:
     """
 
     obs_mode = "paper"
-    n_choices = 4
+    n_choices = N_MOVES
 
     def __init__(self, params: SystemParams, n_envs: int) -> None:
         self.n_cells = params.n_cells

@@ -15,6 +15,8 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
+from ...core.grid import N_MOVES
+
 __all__ = ["MovePolicy", "CellScorer", "masked_logits", "NEG_INF"]
 
 NEG_INF = -1e9
@@ -45,7 +47,7 @@ class MovePolicy(nn.Module):
         super().__init__()
         self.obs_dim = int(obs_dim)
         self.hidden = tuple(int(h) for h in hidden)
-        self.pi = _mlp([self.obs_dim, *self.hidden, 4], nn.Tanh, 0.01)
+        self.pi = _mlp([self.obs_dim, *self.hidden, N_MOVES], nn.Tanh, 0.01)
         self.v = _mlp([self.obs_dim, *self.hidden, 1], nn.Tanh, 1.0)
 
     def forward(self, inputs: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
