@@ -30,8 +30,8 @@ from ...core.params import SystemParams
 from ...tasks.types import Task
 from ..base import Agent, AgentContext
 from ..checkpoint import TORCH_FILE, CheckpointError, library_versions, load_checkpoint_dir, save_checkpoint_dir
-from ..sb3.targets import check_budget, training_summary
 from ..spec import builtin_preset
+from ..training.budgets import check_budget, training_summary
 from ..training.targets import discover_venv, resolve_target
 from ..training.threads import torch_threads
 from .candidates import candidate_mask

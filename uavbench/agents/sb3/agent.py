@@ -32,13 +32,13 @@ from ...envs.vector import AoIVectorEnv
 from ...tasks.types import Task
 from ..base import Agent, AgentContext
 from ..training.sampling import sample_from_logits
-from ..training.targets import discover_venv, resolve_target
+from ..training.budgets import check_budget, meters_budget, training_summary
+from ..training.targets import discover_venv, resolve_target, target_key
 from .budget import CurvePoint, CurveRecorder, curve_steps, train_off_policy, train_on_policy
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from .config import ALGOS, SB3Config, load_config
 from .fleet import ReadyMaskedPolicy
 from .models import ACTIVATIONS, arch_kwargs, make_model, standalone_policy
-from .targets import check_budget, meters_budget, target_key, training_summary
 from .vec_env import AoISB3VecEnv
 
 __all__ = ["SB3Agent", "resolve_target", "Evaluation"]

@@ -15,7 +15,8 @@ from numpy.typing import NDArray
 
 from ...core.params import SystemParams
 
-__all__ = ["is_task", "scenario_of", "resolve_target", "single_uav_target", "hides_its_map", "discover_venv"]
+__all__ = ["is_task", "scenario_of", "resolve_target", "single_uav_target", "target_key", "hides_its_map",
+           "discover_venv"]
 
 
 def is_task(target: Any) -> bool:
@@ -46,6 +47,11 @@ def single_uav_target(target: Any, who: str, hint: str = "") -> tuple[NDArray[np
     if k != 1:
         raise ValueError(f"{who} is single-UAV; the task has K = {k} UAVs{hint}")
     return layout, params
+
+
+def target_key(layout: NDArray[np.float64], params: SystemParams, n_uavs: int) -> bytes:
+    """Identifies an adaptation target: the layout's bytes, the parameters and K."""
+    return np.ascontiguousarray(layout, dtype=np.float64).tobytes() + repr((params, n_uavs)).encode()
 
 
 def hides_its_map(target: Any) -> bool:

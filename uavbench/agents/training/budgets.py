@@ -1,5 +1,4 @@
-"""What the SB3 baselines are given to learn on: the key of an adaptation target (the target itself is read by
-`uavbench.agents.training.targets`), and the env-step budgets they are handed (checked, metered, summarised)."""
+"""The env-step budgets a learner is handed: checked, told whether the env meters them, summarised."""
 
 from __future__ import annotations
 
@@ -7,21 +6,8 @@ import math
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
-from ...core.params import SystemParams
-
-__all__ = ["target_key", "meters_budget", "check_budget", "training_summary"]
-
-
-def target_key(layout: NDArray[np.float64], params: SystemParams, n_uavs: int) -> bytes:
-    """Identifies an adaptation target: the layout's bytes, the parameters and K."""
-    return np.ascontiguousarray(layout, dtype=np.float64).tobytes() + repr((params, n_uavs)).encode()
-
-
-def meters_budget(env: Any) -> bool:
-    """Whether `env` counts its steps against a budget (the harness's metered envs do)."""
-    return hasattr(env, "steps_left") and hasattr(env, "budget_steps")
+__all__ = ["check_budget", "meters_budget", "training_summary"]
 
 
 def check_budget(budget: Any) -> int:
@@ -31,6 +17,11 @@ def check_budget(budget: Any) -> int:
     if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < 0:
         raise ValueError(f"budget_steps must be an int >= 0, got {budget!r}")
     return int(budget)
+
+
+def meters_budget(env: Any) -> bool:
+    """Whether `env` counts its steps against a budget (the harness's metered envs do)."""
+    return hasattr(env, "steps_left") and hasattr(env, "budget_steps")
 
 
 def training_summary(steps: int, episodes: list[dict[str, Any]]) -> dict[str, Any]:
