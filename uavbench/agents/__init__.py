@@ -6,8 +6,11 @@
     >>> res = ua.evaluate(ua.make_agent("greedy-max-aoi"), "uavbench/paper-v0", index=0, episodes=1)
 
 Every registered agent is an `AgentSpec` (`spec.py`), the built-in ones one declarative file each in
-`specs/`: the harness reads the spec, the class is imported when an agent is made.
-docs/agents.md documents the interface and the references; docs/bounds.md the lower bounds.
+`specs/`: the harness reads the spec, the class is imported when an agent is made. The rooms: the
+non-learning references in `references/`, the plumbing the learners share in `training/`, one
+sub-package per training stack (`native/`, `mldrl/`, `sb3/`, `maskppo/`); the lower bound is a task's
+(`uavbench.tasks.bounds`, re-exported here). docs/agents.md documents the interface and the references;
+docs/bounds.md the lower bounds; docs/architecture.md the rooms.
 """
 
 from ..tasks.bounds import BoundResult, objective_lower_bound
