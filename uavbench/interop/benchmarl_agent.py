@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 from ..agents.base import Agent, AgentContext
 from ..agents.checkpoint import TORCH_FILE, CheckpointError, library_versions, load_checkpoint_dir, save_checkpoint_dir
 from ..agents.spec import builtin_preset
+from ..agents.training.targets import hides_its_map, resolve_target
 from ..tasks.types import Task
 from ._deps import require
 
@@ -194,14 +195,11 @@ class BenchMARLAgent(Agent):
     def adapt(self, env: Any, budget_steps: int | None = None) -> dict[str, Any]:
         """Go on training on the test task's layout (a Task or a uavbench env); under "discover" it keeps its weights
         (the map is hidden from it and this env copies only a known one)."""
-        from ..agents.sb3.targets import resolve_target
-
         budget = _budget(budget_steps)
         if budget < int(self.config["adapt_min_moves"]):
             return {"moves": 0, "steps": 0, "waiting": f"allowance {budget} < adapt_min_moves; kept for later calls"}
         layout, params, n_uavs, task_id = resolve_target(env)
-        scenario = getattr(getattr(env, "unwrapped", env), "scenario", None)
-        if getattr(scenario, "information", "full") == "discover":
+        if hides_its_map(env):
             return {"moves": 0, "steps": 0, "skipped": "discover: the map is hidden, the batched env needs it"}
         if self._shape is None:
             raise RuntimeError(f"{self.name} must be pre-trained (or loaded) before it adapts")

@@ -60,14 +60,18 @@ def test_editing_one_agent_changes_only_the_run_ids_of_the_agents_its_code_reach
         after = _edited(monkeypatch, code_hash, edited)
         return {name for name in before if after[name] != before[name]}
 
-    assert changed("random_agent.py") == {"random"}
+    assert changed("references/random_agent.py") == {"random"}
     assert changed("specs/tour.toml") == {"tour"}  # an agent's own spec file: its presets, its limits
     assert changed("native/cell_meta.py") == {"mldrl-cell"}  # the meta-learner, not the other native agents
     sb3 = {"tlppo", "tla2c", "tldqn", "ppo", "a2c", "dqn", "tlppo-shared", "ppo-shared"}
     assert changed("sb3/agent.py") == sb3
     assert changed("configs/dqn.toml") == {"tldqn", "dqn"}
-    tour = changed("tour.py")  # the tour is code of the agents that plan or explore with it
+    tour = changed("references/tour.py")  # the tour is code of the agents that plan or explore with it
     assert {"tour", "tour-stale", "tour-replan", "cellpick"} <= tour and not tour & (sb3 | {"random", "mldrl"})
+    assert changed("../tasks/tsp.py") == tour  # the OR-Tools glue the tour plans with (in the tasks since issue 23)
+    references = {"random", "greedy-max-aoi", "tour", "tour-stale", "tour-replan", "greedy-belief"}
+    gae = changed("training/gae.py")  # shared training plumbing: the learners that call it, none of the references
+    assert {"cellpick", "mldrl", "mldrl-cell"} <= gae and not gae & (references | sb3)
     assert changed("base.py") == set(before)  # the interface every agent imports
     # an agent that lives in uavbench.interop (the library learners) is followed there too
     assert changed("../interop/benchmarl_agent.py") == {"benchmarl-mappo", "benchmarl-ippo"}
@@ -97,7 +101,6 @@ def test_a_declared_package_is_hashed_whole_and_its_imports_are_followed(tmp_pat
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(body)
     monkeypatch.setattr(code_hash, "_AGENTS", agents)
-    monkeypatch.setattr(code_hash, "_PACKAGE", agents.parent)
     spec = AgentSpec("alpha", "uavbench.agents.alpha.agent:A")
     owned = {p.relative_to(agents).as_posix() for p in code_hash.agent_files(spec)}
     assert owned == {"alpha/__init__.py", "alpha/agent.py", "beta/__init__.py", "beta/core.py"}  # not other, gamma

@@ -35,10 +35,11 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import VecEnv
 
+from ...core.grid import N_MOVES
 from ...core.params import SystemParams
 from ...envs.parallel import AoIParallelEnv
 from ...core.rewards import REWARDS
-from ..training_reward import TrainingReward, check_train_reward
+from ..training.training_reward import TrainingReward, check_train_reward
 from .vec_env import LayoutPool
 
 __all__ = ["FleetSB3VecEnv", "DropReadyFlag", "ReadyMaskedPolicy", "with_ready_flag"]
@@ -111,7 +112,7 @@ class FleetSB3VecEnv(VecEnv):
 
     Observations are the paper observation plus the ready flag (`with_ready_flag`). Rewards:
     with `train_reward="paper"` each UAV's own eq. 14 reward (0 while busy); with "aoi_drop" the
-    fleet's J-aligned AoI-drop reward of the epoch (`training_reward.py`), the same for every
+    fleet's J-aligned AoI-drop reward of the epoch (`training/training_reward.py`), the same for every
     UAV of the copy (a team reward: the packets of an epoch cannot be told apart by UAV, and
     every UAV works for the one objective J). `decisions` counts env steps in the harness's sense
     (one per ready UAV per epoch); `max_decisions_per_step` is the most one `step` can add.
@@ -132,7 +133,7 @@ class FleetSB3VecEnv(VecEnv):
         base = self.envs[0].observation_space(self.envs[0].possible_agents[0])
         obs_space = spaces.Box(np.append(base.low, 0.0).astype(np.float32),
                                np.append(base.high, 1.0).astype(np.float32), dtype=np.float32)
-        super().__init__(n * k, obs_space, spaces.Discrete(4))
+        super().__init__(n * k, obs_space, spaces.Discrete(N_MOVES))
         self.agents = list(self.envs[0].possible_agents)
         self._obs = np.zeros((n * k, obs_space.shape[0]), dtype=np.float32)
         self._ready = np.ones((n, k), dtype=bool)

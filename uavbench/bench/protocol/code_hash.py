@@ -2,10 +2,11 @@
 
 `registered_source(spec)` hashes, as syntax trees without docstrings (a comment or docstring edit
 changes nothing; any change of code does): the agent's spec file, the module its `path` names, the
-modules and files its spec's `code` declares, every module of `uavbench.agents` and `uavbench.interop`
-(where the library learners live) these import (followed module by module, so editing one agent changes
-only the run ids of the agents whose code reaches it),
-and the simulation core (`uavbench.core`), whose dynamics every score rests on. The result,
+modules and files its spec's `code` declares, every module of `uavbench.agents`, `uavbench.tasks` and
+`uavbench.interop` these import (followed module by module, so editing one agent changes only the run ids
+of the agents whose code reaches it; the tasks hold the lower bound and the OR-Tools glue the tour plans
+with, interop the library learners), and the simulation core (`uavbench.core`), whose dynamics every
+score rests on. The result,
 "code:<sha256>", is the `agent_source` of registered agents in every cell's config hash (docs/protocol.md).
 """
 
@@ -19,11 +20,8 @@ from typing import Any
 
 __all__ = ["registered_source", "normalized_source", "agent_files"]
 
-_PACKAGE = Path(__file__).resolve().parents[2]
-_AGENTS = _PACKAGE / "agents"
-_CORE = _PACKAGE / "core"
-#: The floors whose modules are followed import by import (`uavbench.<floor>...`); the core is hashed whole.
-_FOLLOWED = ("agents", "interop")
+_AGENTS = Path(__file__).resolve().parents[2] / "agents"
+_CORE = Path(__file__).resolve().parents[2] / "core"
 
 
 def normalized_source(path: Path) -> bytes:
@@ -59,20 +57,12 @@ def _digest(paths: tuple[str, ...]) -> str:
     return h.hexdigest()
 
 
-def _module_file(parts: list[str]) -> Path | None:
-    """The file of the module `uavbench.<parts>` (a package's __init__.py), None when there is none or when it is
-    a followed floor's own __init__.py (`uavbench.agents` itself is not code of any one agent)."""
-    if len(parts) < 2 or parts[0] not in _FOLLOWED:
-        return None
-    base = _PACKAGE.joinpath(*parts)
-    if base.with_suffix(".py").is_file():
-        return base.with_suffix(".py")
-    if (base / "__init__.py").is_file():
-        return base / "__init__.py"
-    return None
+#: The floors whose modules are followed import by import (the core is hashed whole, the env faces not at all);
+#: an agent's own module may lie in `agents` or `interop` (the library learners).
+_FOLLOWED = ("agents", "tasks", "interop")
 
 
-def _agent_parts(dotted: str) -> list[str] | None:
+def _followed_parts(dotted: str) -> list[str] | None:
     """`uavbench.agents.x.y` -> ["agents", "x", "y"]; None for a module outside the followed floors."""
     parts = dotted.split(".")
     return parts[1:] if len(parts) > 2 and parts[0] == "uavbench" and parts[1] in _FOLLOWED else None
@@ -80,12 +70,25 @@ def _agent_parts(dotted: str) -> list[str] | None:
 
 def _package_parts(path: Path) -> list[str]:
     """The dotted parts (below `uavbench`) of the package that holds the file `path`."""
-    return list(path.parent.relative_to(_PACKAGE).parts)
+    return list(path.parent.relative_to(_AGENTS.parent).parts)
+
+
+def _followed_file(parts: list[str]) -> Path | None:
+    """The file of the module `uavbench.<parts>` when it lies in a followed floor below its `__init__`, else None."""
+    if len(parts) < 2 or parts[0] not in _FOLLOWED:
+        return None
+    base = _AGENTS.parent.joinpath(*parts)
+    if base.with_suffix(".py").is_file():
+        return base.with_suffix(".py")
+    if (base / "__init__.py").is_file():
+        return base / "__init__.py"
+    return None
 
 
 @lru_cache(maxsize=1024)
 def _imports(path: Path) -> frozenset[Path]:
-    """The files of the `uavbench.agents` modules that `path` imports (relative or absolute, anywhere in it)."""
+    """The files of the `uavbench.agents` and `uavbench.tasks` modules that `path` imports (relative or absolute,
+    anywhere in it): the agents' own code, and what moved to the tasks (the lower bound, the OR-Tools glue)."""
     try:
         tree = ast.parse(path.read_bytes())
     except (SyntaxError, OSError):
@@ -97,22 +100,20 @@ def _imports(path: Path) -> frozenset[Path]:
             if node.level:
                 package = _package_parts(path)
                 if node.level - 1 > len(package):
-                    continue
+                    continue  # above uavbench
                 base = package[:len(package) - (node.level - 1)] + (node.module.split(".") if node.module else [])
-                if not base or base[0] not in _FOLLOWED:
-                    continue  # the core is hashed whole; the other floors are not agent code
             else:
-                parsed = _agent_parts(node.module or "")
-                if parsed is None:
+                parts = (node.module or "").split(".")
+                if parts[0] != "uavbench":
                     continue
-                base = parsed
+                base = parts[1:]
             targets.append(base)
             targets.extend(base + [alias.name] for alias in node.names)  # `from pkg import module`
         elif isinstance(node, ast.Import):
-            targets.extend(p for p in (_agent_parts(a.name) for a in node.names) if p is not None)
+            targets.extend(a.name.split(".")[1:] for a in node.names if a.name.split(".")[0] == "uavbench")
         for parts in targets:
-            for depth in range(1, len(parts) + 1):  # importing a.b runs a/__init__.py first
-                file = _module_file(parts[:depth])
+            for depth in range(2, len(parts) + 1):  # importing a.b runs a/__init__.py first (not the floor's own)
+                file = _followed_file(parts[:depth])
                 if file is not None:
                     found.add(file)
     return frozenset(found)
@@ -125,10 +126,10 @@ def agent_files(spec: Any) -> list[Path]:
     if own.is_file():
         roots.append(own)
     for entry in (spec.module, *spec.code):
-        parts = _agent_parts(entry)
+        parts = _followed_parts(entry)
         if parts is not None:
-            roots.extend(f for f in (_module_file(parts[:d]) for d in range(1, len(parts))) if f is not None)
-            file = _module_file(parts)
+            roots.extend(f for f in (_followed_file(parts[:d]) for d in range(2, len(parts))) if f is not None)
+            file = _followed_file(parts)
             if file is not None and file.name == "__init__.py":
                 roots.extend(_files(file.parent, True))  # a declared package: all of it
             elif file is not None:
