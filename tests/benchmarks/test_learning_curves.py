@@ -9,14 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture()
-def curves(monkeypatch):
-    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
-        monkeypatch.setenv(var, "1")  # benchmarks._common sets them on import; monkeypatch restores them after
-    monkeypatch.syspath_prepend(str(ROOT))
+def curves(benchmarks_importable):
     module = importlib.import_module("benchmarks.experiments.learning_curves")
     yield module
     sys.modules.pop("benchmarks.experiments.learning_curves", None)

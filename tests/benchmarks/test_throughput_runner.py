@@ -12,10 +12,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture()
-def throughput(monkeypatch):
-    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
-        monkeypatch.setenv(var, "1")  # benchmarks._common sets them on import; monkeypatch restores them after
-    monkeypatch.syspath_prepend(str(ROOT))
+def throughput(benchmarks_importable):
     import benchmarks.throughput
 
     return benchmarks.throughput
