@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import copy
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -92,8 +94,10 @@ def test_the_specs_are_registered_for_any_fleet() -> None:
 def test_agent_trains_within_its_budgets_acts_copies_saves_and_loads(tmp_path) -> None:
     agent = make_agent("benchmarl-mappo", overrides=TINY)
     train = [make_task("uavbench/fleet-k2-v0", "train", i) for i in range(2)]
+    scratch = set(Path(tempfile.gettempdir()).glob("uavbench-benchmarl-*"))
     with _Count() as count:
         summary = agent.pretrain(train, budget_steps=2500)
+    assert set(Path(tempfile.gettempdir()).glob("uavbench-benchmarl-*")) <= scratch   # its scratch folder is removed
     assert 0 < summary["moves"] == count.n <= 2500
     assert summary["frames"] < 2500                     # it stopped at the budget, not at its frame bound
     test = make_task("uavbench/fleet-k2-v0", "test", 0)

@@ -18,6 +18,7 @@ agent.json + weights.pt (state dicts, `weights_only=True`; no pickle).
 from __future__ import annotations
 
 import copy
+import shutil
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -168,7 +169,7 @@ class BenchMARLAgent(Agent):
         except _BudgetSpent:
             pass
         finally:
-            experiment.collector.shutdown()
+            _close(experiment)
         self._weights = {"policy": _detached(experiment.policy.state_dict()),
                          "critic": _detached({k: v for k, v in experiment.losses[GROUP].state_dict().items()
                                               if k.startswith(_CRITIC) and hasattr(v, "detach")})}
@@ -213,7 +214,7 @@ class BenchMARLAgent(Agent):
         if self._weights is None or self._shape is None:
             raise RuntimeError(f"{self.name} has no policy yet: pretrain(), adapt() or load() it first")
         experiment = self._experiment(self._task_config(task=self._shape["task"], split="train", index=0), 1)
-        experiment.collector.shutdown()
+        _close(experiment)
         return TorchRLPolicyAgent(experiment.policy, group=GROUP, obs_mode="cells",
                                   deterministic=not bool(self.config["sample"]),
                                   threads=self.threads, action_mode="cell", cell_mask=str(self.config["cell_mask"]),
@@ -259,6 +260,15 @@ class BenchMARLAgent(Agent):
         except (KeyError, TypeError, ValueError, RuntimeError) as exc:
             raise CheckpointError(f"{path}: not a BenchMARL agent of this configuration ({exc})") from None
         return agent
+
+
+def _close(experiment: Any) -> None:
+    """Stop the experiment's collector and remove the temporary folder `make_experiment` gave it (no logger wrote
+    there: the agent keeps its own history)."""
+    experiment.collector.shutdown()
+    folder = getattr(experiment.config, "save_folder", None)
+    if folder and Path(folder).name.startswith("uavbench-benchmarl-"):
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def _budget(budget_steps: int | None) -> int:
