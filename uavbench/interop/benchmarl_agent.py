@@ -17,7 +17,9 @@ agent.json + weights.pt (state dicts, `weights_only=True`; no pickle).
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import io
 import shutil
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -165,7 +167,9 @@ class BenchMARLAgent(Agent):
         frames = max(int(budget_steps), int(self.config["frames_per_batch"]))
         experiment = self._experiment(task_config, frames, budget, env_override, [_StopAtBudget(budget, curve), *self.callbacks])
         try:
-            train(experiment, threads=self.threads)
+            # BenchMARL prints "Experiment failed" for any exception out of its loop, the budget's stop included
+            with contextlib.redirect_stdout(io.StringIO()):
+                train(experiment, threads=self.threads)
         except _BudgetSpent:
             pass
         finally:
