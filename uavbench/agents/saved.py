@@ -1,7 +1,7 @@
 """Load any saved reference agent from its checkpoint folder, whatever kind wrote it.
 
 `load_saved_agent(folder)` recognises the folder by its metadata file: `native.json` (the native
-trainer's agents), `mldrl.json` (MLDRL), `agent.json` (the SB3 baselines) or `benchmarl.json` (a
+trainer's agents), `mldrl.json` (MLDRL), `router.json` (the learned router), `agent.json` (the SB3 baselines) or `benchmarl.json` (a
 BenchMARL-trained policy, `uavbench.interop.benchmarl_task.save_policy`; needs the interop extra).
 A folder that holds none of them, or a damaged checkpoint, is a `CheckpointError` saying so.
 """
@@ -17,8 +17,8 @@ from .base import Agent
 __all__ = ["load_saved_agent", "saved_agent_kind", "CHECKPOINT_KINDS"]
 
 #: metadata file -> the kind of agent that writes it.
-CHECKPOINT_KINDS: dict[str, str] = {"native.json": "native", "mldrl.json": "mldrl", "agent.json": "sb3",
-                                    "benchmarl.json": "benchmarl"}
+CHECKPOINT_KINDS: dict[str, str] = {"native.json": "native", "mldrl.json": "mldrl", "router.json": "router",
+                                    "agent.json": "sb3", "benchmarl.json": "benchmarl"}
 
 
 def _error(message: str) -> Exception:
@@ -28,7 +28,7 @@ def _error(message: str) -> Exception:
 
 
 def saved_agent_kind(folder: str | Path) -> str:
-    """"native", "mldrl", "sb3" or "benchmarl": which kind of checkpoint `folder` is (a CheckpointError if none)."""
+    """"native", "mldrl", "router", "sb3" or "benchmarl": which kind of checkpoint `folder` is (a CheckpointError if none)."""
     root = Path(folder)
     if not root.exists():
         raise _error(f"no checkpoint at {root}: the folder does not exist")
@@ -58,6 +58,10 @@ def load_saved_agent(folder: str | Path, **changes: Any) -> Agent:
         from .mldrl import MLDRLAgent
 
         return MLDRLAgent.load(folder)
+    if kind == "router":
+        from .router.agent import RouterAgent
+
+        return RouterAgent.from_checkpoint(folder)
     if kind == "benchmarl":
         from ..interop.benchmarl_task import load_policy
 
