@@ -29,6 +29,7 @@ def main() -> None:
     ap.add_argument("--eval-every", type=int, default=50)
     ap.add_argument("--dim", type=int, default=128)
     ap.add_argument("--layers", type=int, default=3)
+    ap.add_argument("--distance-bias", action="store_true", help="the network's nearest-neighbour prior (model.py)")
     ap.add_argument("--starts", type=int, default=32)
     ap.add_argument("--maps", type=int, default=16)
     ap.add_argument("--lr", type=float, default=3e-4)
@@ -36,6 +37,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--tests", type=int, default=5, help="held-out test tasks scored at every point")
     ap.add_argument("--out", default=None, help="JSON record (a .png plot is written beside it)")
+    ap.add_argument("--save", default=None, help="also save the trained router as a checkpoint directory")
     args = ap.parse_args()
 
     import torch
@@ -58,7 +60,7 @@ def main() -> None:
     tour_moves = [solve_tour(cells, c).moves for cells in tests]
 
     torch.manual_seed(args.seed)
-    net = RouterNet(dim=args.dim, heads=8, layers=args.layers)
+    net = RouterNet(dim=args.dim, heads=8, layers=args.layers, distance_bias=args.distance_bias)
     config = RouterTrainConfig(updates=args.updates, maps_per_update=args.maps, starts=args.starts, lr=args.lr,
                                eval_every=args.eval_every)
     points: list[dict] = []
@@ -78,6 +80,16 @@ def main() -> None:
 
     score(0)
     history = train_router(net, train_sets, c, config, seed=args.seed, check_sets=tests[:1], on_check=score)
+    if args.save:
+        from uavbench.agents.router.agent import RouterAgent
+
+        agent = RouterAgent(dim=args.dim, layers=args.layers, distance_bias=args.distance_bias, updates=args.updates, maps_per_update=args.maps,
+                            starts=args.starts, lr=args.lr, eval_every=args.eval_every, threads=args.threads,
+                            seed=args.seed)
+        agent._net = net
+        agent.history = {"cells_per_side": c, "training_maps": len(train_sets), "simulator_steps": 0,
+                         **history.as_dict()}
+        print(f"saved {agent.save(args.save)}")
     record = dict(task=args.task, args=vars(args), tour_moves=tour_moves, points=points, history=history.as_dict(),
                   machine=platform.processor() or platform.machine(), torch=torch.__version__)
     if args.out:

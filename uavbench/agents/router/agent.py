@@ -30,12 +30,24 @@ __all__ = ["RouterAgent"]
 
 FORMAT = "uavbench-router"
 _META = "router.json"
-_NET_KEYS = ("dim", "heads", "layers")
+_NET_KEYS = ("dim", "heads", "layers", "distance_bias")
 _TRAIN_KEYS = ("updates", "maps_per_update", "starts", "lr", "jitter", "eval_every")
+_PLAN_KEYS = ("search_updates", "search_starts", "polish")
 
 
 def _occupied(positions: NDArray[np.float64], params: SystemParams) -> NDArray[np.int64]:
     return compile_layout(positions, params).occupied_cells
+
+
+def polish_sweep(order: NDArray[np.int64], cells_per_side: int) -> tuple[NDArray[np.int64], int]:
+    """`order` improved by 2-opt and Or-opt moves until none shortens it (tsp.local_search): (order, moves)."""
+    from ...tasks.tsp import local_search, tour_length
+
+    order = np.asarray(order, dtype=np.int64)
+    xy = np.stack([order % cells_per_side, order // cells_per_side], axis=1)
+    dist = np.abs(xy[:, None, :] - xy[None, :, :]).sum(axis=-1)
+    best = local_search(dist, np.arange(order.size))
+    return order[best], int(tour_length(dist, best))
 
 
 class RouterAgent(TourAgent):
@@ -44,6 +56,10 @@ class RouterAgent(TourAgent):
     Args:
       dim, heads, layers: the network (model.py).
       updates, maps_per_update, starts, lr, jitter, eval_every: the training (train.RouterTrainConfig).
+      search_updates: active search at planning (train.search_sweep): POMO steps on a copy of the
+        network on the map itself, from `search_starts` start cells per image (0: greedy decoding only).
+      polish: end with 2-opt / Or-opt to a local optimum (tsp.local_search), a classical step that
+        is not learned: the `router-polish` spec, labelled as a hybrid on the leaderboard.
       threads: torch's threads while training and decoding.
       seed: seeds the network's initial weights and the training maps.
     """
@@ -52,27 +68,34 @@ class RouterAgent(TourAgent):
     privileged = False
     training_note = "trained on the training maps' sweep lengths (POMO, no simulator steps); flies its sweep as the tour does"
 
-    def __init__(self, *, dim: int = 128, heads: int = 8, layers: int = 3, updates: int = 400,
+    def __init__(self, *, dim: int = 64, heads: int = 8, layers: int = 2, distance_bias: bool = True,
+                 updates: int = 200,
                  maps_per_update: int = 16, starts: int = 32, lr: float = 3e-4, jitter: float = 0.1,
-                 eval_every: int = 50, threads: int = 1, seed: int = 0) -> None:
+                 eval_every: int = 50, search_updates: int = 30, search_starts: int = 16, polish: bool = False,
+                 threads: int = 1, seed: int = 0) -> None:
         super().__init__()
         for label, value in (("dim", dim), ("heads", heads), ("layers", layers), ("updates", updates),
                              ("maps_per_update", maps_per_update), ("starts", starts), ("eval_every", eval_every),
-                             ("threads", threads)):
-            if isinstance(value, bool) or not isinstance(value, int) or value < (0 if label == "updates" else 1):
+                             ("threads", threads), ("search_updates", search_updates), ("search_starts", search_starts)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < (0 if label.endswith("updates") else 1):
                 raise ValueError(f"{label} must be a positive int, got {value!r}")
         if not (isinstance(lr, (int, float)) and lr > 0):
             raise ValueError(f"lr must be a positive number, got {lr!r}")
-        self.net_config = dict(dim=dim, heads=heads, layers=layers)
+        if not isinstance(distance_bias, bool):
+            raise ValueError(f"distance_bias must be true or false, got {distance_bias!r}")
+        self.net_config = dict(dim=dim, heads=heads, layers=layers, distance_bias=distance_bias)
         self.train_config = dict(updates=updates, maps_per_update=maps_per_update, starts=starts, lr=float(lr),
                                  jitter=float(jitter), eval_every=eval_every)
+        if not isinstance(polish, bool):
+            raise ValueError(f"polish must be true or false, got {polish!r}")
+        self.plan_config = dict(search_updates=search_updates, search_starts=search_starts, polish=polish)
         self.threads, self.seed = threads, int(seed)
         self.history: dict[str, Any] = {}
         self._net = None
         self._sweeps: dict[tuple[int, bytes], tuple[NDArray[np.int64], int]] = {}
 
     def __repr__(self) -> str:
-        return f"RouterAgent({self.net_config}, {self.train_config}, seed={self.seed})"
+        return f"RouterAgent({self.net_config}, {self.train_config}, {self.plan_config}, seed={self.seed})"
 
     # ------------------------------------------------------------------ the network
     def _fresh_net(self):
@@ -117,13 +140,18 @@ class RouterAgent(TourAgent):
     def sweep(self, cells: NDArray[np.int64], cells_per_side: int) -> tuple[NDArray[np.int64], int]:
         """(the router's closed sweep of `cells`, its length in moves), cached per map."""
         from ..training.threads import torch_threads
-        from .train import decode_sweep
+        from .train import search_sweep
 
         cells = np.unique(np.asarray(cells, dtype=np.int64))
         key = (int(cells_per_side), cells.tobytes())
         if key not in self._sweeps:
+            plan = self.plan_config
             with torch_threads(self.threads):
-                self._sweeps[key] = decode_sweep(self.net, cells, cells_per_side)
+                order, moves = search_sweep(self.net, cells, cells_per_side, updates=plan["search_updates"],
+                                            max_starts=plan["search_starts"], seed=self.seed)
+            if plan["polish"]:
+                order, moves = polish_sweep(order, cells_per_side)
+            self._sweeps[key] = (order, moves)
         return self._sweeps[key]
 
     def plan(self, layout: Layout, params: SystemParams, n_uavs: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
@@ -148,7 +176,7 @@ class RouterAgent(TourAgent):
         from ..checkpoint import library_versions, save_checkpoint_dir
 
         meta = {"agent": self.name, "seed": self.seed, "net": self.net_config, "train": self.train_config,
-                "threads": self.threads, "history": self.history}
+                "plan": self.plan_config, "threads": self.threads, "history": self.history}
         return save_checkpoint_dir(path, dict(self.net.state_dict()), meta, format=FORMAT, format_version=1,
                                    meta_file=_META, versions=library_versions())
 
@@ -160,7 +188,9 @@ class RouterAgent(TourAgent):
         meta, weights = load_checkpoint_dir(path, format=FORMAT, format_version=1, kind_name="a router checkpoint",
                                             meta_file=_META)
         try:
+            plan = meta.get("plan") or {}
             agent = cls(**{k: meta["net"][k] for k in _NET_KEYS}, **{k: meta["train"][k] for k in _TRAIN_KEYS},
+                        **{k: plan[k] for k in _PLAN_KEYS if k in plan},
                         threads=int(meta.get("threads", 1)), seed=int(meta.get("seed", 0)))
             agent.net.load_state_dict(weights, strict=True)
         except (KeyError, TypeError, ValueError, RuntimeError) as exc:

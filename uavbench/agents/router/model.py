@@ -41,9 +41,13 @@ class RouterNet(nn.Module):
 
     Args:
       dim: embedding width; heads: attention heads; layers: encoder layers; clip: logit clipping C.
+      distance_bias: subtract beta x (Manhattan distance from the last cell) from the logits, beta
+        learned (from 20 per unit of the normalised grid): a nearest-neighbour prior the network
+        corrects, as distance-aware attention does for learned TSP solvers (docs/router.md).
     """
 
-    def __init__(self, dim: int = 128, heads: int = 8, layers: int = 3, clip: float = 10.0) -> None:
+    def __init__(self, dim: int = 128, heads: int = 8, layers: int = 3, clip: float = 10.0,
+                 distance_bias: bool = False) -> None:
         super().__init__()
         if dim % heads:
             raise ValueError(f"dim ({dim}) must be a multiple of heads ({heads})")
@@ -55,6 +59,9 @@ class RouterNet(nn.Module):
         self.project_first = nn.Linear(dim, dim, bias=False)
         self.project_last = nn.Linear(dim, dim, bias=False)
         self.project_out = nn.Linear(dim, dim, bias=False)
+        self.distance_bias = bool(distance_bias)
+        if self.distance_bias:
+            self.log_beta = nn.Parameter(torch.tensor(math.log(20.0)))
 
     def encode(self, coords: torch.Tensor) -> torch.Tensor:
         """(B, G, 2) normalised coordinates -> (B, G, dim) cell embeddings."""
@@ -87,6 +94,8 @@ class RouterNet(nn.Module):
         logp = torch.zeros(b, p)
         last = starts
         scale = 1.0 / math.sqrt(self.dim // self.heads)
+        if self.distance_bias:
+            dist = (coords.unsqueeze(2) - coords.unsqueeze(1)).abs().sum(-1) * self.log_beta.exp()   # (B, G, G)
         for _ in range(g - 1):
             query = graph + first + self.project_last(emb[rows, last])                   # (B, P, dim)
             q = self._heads(query)                                                       # (B, H, P, d)
@@ -96,6 +105,8 @@ class RouterNet(nn.Module):
             glimpse = self.project_out(glimpse.transpose(1, 2).reshape(b, p, self.dim))
             logits = torch.matmul(glimpse, logit_k.transpose(-1, -2)) / math.sqrt(self.dim)
             logits = self.clip * torch.tanh(logits)
+            if self.distance_bias:
+                logits = logits - dist[rows, last]
             logits = logits.masked_fill(visited, float("-inf"))
             log_probs = torch.log_softmax(logits, dim=-1)
             if greedy:

@@ -11,6 +11,7 @@ simulator takes to fly it (tests/agents/test_router.py checks it against a flown
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -22,7 +23,7 @@ from numpy.typing import NDArray
 from .model import RouterNet
 from .sweeps import TrainingMaps, cell_coords, sweep_lengths, symmetries
 
-__all__ = ["RouterTrainConfig", "train_router", "decode_sweep"]
+__all__ = ["RouterTrainConfig", "train_router", "decode_sweep", "search_sweep"]
 
 
 @dataclass(frozen=True)
@@ -126,3 +127,45 @@ def decode_sweep(net: RouterNet, cells: NDArray[np.int64], cells_per_side: int, 
     best = int(torch.argmin(lengths.flatten()))
     order = tours.flatten(0, 1)[best].numpy()
     return cells[order], int(lengths.flatten()[best])
+
+
+def search_sweep(net: RouterNet, cells: NDArray[np.int64], cells_per_side: int, *, updates: int,
+                 lr: float = 1e-4, seed: int = 0, max_starts: int | None = None) -> tuple[NDArray[np.int64], int]:
+    """Active search (Bello et al. 2016, with POMO's baseline): tune a copy of `net` on this one map.
+
+    Every update samples one sweep per (symmetric image, start cell) of the map, keeps the shortest
+    sweep seen so far and takes a POMO step on a copy of the network (per image, each sweep's
+    advantage is its siblings' mean length minus its own). The result is the shorter of that best
+    sample and the tuned copy's greedy sweep (decode_sweep). `net` itself is left as it was; only the
+    map is read, never the simulator. `updates=0` is decode_sweep.
+    """
+    cells = np.asarray(cells, dtype=np.int64)
+    best_order, best_len = decode_sweep(net, cells, cells_per_side, max_starts=max_starts)
+    if updates <= 0 or cells.size < 4:
+        return best_order, best_len
+    tuned = copy.deepcopy(net)
+    tuned.train()
+    opt = torch.optim.Adam(tuned.parameters(), lr=lr)
+    gen = torch.Generator().manual_seed(seed)
+    xy = torch.as_tensor(cell_coords(cells, cells_per_side))
+    images = symmetries(xy, cells_per_side)                                         # (8, G, 2)
+    g = cells.size
+    p = g if max_starts is None else min(g, max_starts)
+    norm = float(cells_per_side - 1)
+    true_xy = xy.unsqueeze(0).expand_as(images)
+    for _ in range(updates):
+        starts = _starts(images.shape[0], g, p, gen)
+        tours, logp = tuned.rollout(images.float() / norm, starts, greedy=False, generator=gen)
+        lengths = sweep_lengths(true_xy, tours).float()
+        k = int(torch.argmin(lengths.flatten()))
+        if int(lengths.flatten()[k]) < best_len:
+            best_len, best_order = int(lengths.flatten()[k]), cells[tours.flatten(0, 1)[k].numpy()]
+        advantage = lengths.mean(dim=1, keepdim=True) - lengths
+        loss = -(advantage / g * logp).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    order, length = decode_sweep(tuned, cells, cells_per_side, max_starts=max_starts)
+    if length < best_len:
+        best_order, best_len = order, length
+    return best_order, best_len
