@@ -1,7 +1,10 @@
-"""The library learners' table (issue 22): agent x variant, J with its CI, x random, x greedy, moves, wall time.
+"""A learners' table: agent x variant, J with its CI, J over each reference's, simulator moves, wall time.
 
     python -m benchmarks.experiments.library_learners_table --store leaderboards --tier standard \\
-        --out benchmarks/results/library_learners_standard.md
+        --out benchmarks/results/library_learners_standard.md          # issue 22: the library learners
+    python -m benchmarks.experiments.library_learners_table --store leaderboards --tier standard \\
+        --agents router cellpick cellpick-fleet --references tour --title "The learned router" \\
+        --out benchmarks/results/router_standard.md                    # issue 25: the router
 
 Read from the harness's records only (ok runs; mean over test tasks x seeds, a 95 % bootstrap CI over
 runs); random and greedy-max-aoi are taken from the same store, variant and tier. `moves` is the
@@ -36,7 +39,11 @@ def main() -> None:
     ap.add_argument("--store", default="leaderboards")
     ap.add_argument("--tier", default="standard")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--agents", nargs="+", default=list(LEARNERS), help="the rows' agents")
+    ap.add_argument("--references", nargs="+", default=list(REFERENCES), help="the agents J is divided by")
+    ap.add_argument("--title", default="Library learners on cell actions")
     args = ap.parse_args()
+    learners, references = tuple(args.agents), tuple(args.references)
     if Path(args.store).is_dir():  # a leaderboard folder: its committed records
         records = list(load_records(args.store))
     else:
@@ -45,24 +52,26 @@ def main() -> None:
         store.close()
     runs: dict[tuple[str, str], list[dict]] = defaultdict(list)
     for r in records:
-        if r.get("tier") == args.tier and r.get("status") == "ok" and r.get("agent") in LEARNERS + REFERENCES:
+        if r.get("tier") == args.tier and r.get("status") == "ok" and r.get("agent") in learners + references:
             runs[(r["agent"], r["task_id"])].append(r)
     rng = np.random.default_rng(0)
-    lines = [f"Library learners on cell actions, tier `{args.tier}` (from `{args.store}`; mean J over ok runs, "
-             "95 % bootstrap CI over runs; x random / x greedy: ratio of mean J to that agent's on the same variant).",
-             "", "| agent | variant | runs | J [95 % CI] | x random | x greedy | moves per run | wall per run |",
-             "|---|---|---:|---|---:|---:|---:|---:|"]
+    lines = [f"{args.title}, tier `{args.tier}` (from `{args.store}`; mean J over ok runs, 95 % bootstrap CI over "
+             f"runs; x {' / x '.join(references)}: ratio of mean J to that agent's on the same variant; moves: "
+             "simulator moves of pre-training and adaptation, its share of pre-training counted whole).", "",
+             f"| agent | variant | runs | J [95 % CI] | {' | '.join('x ' + a for a in references)} | moves per run "
+             "| wall per run |", "|---|---|---:|---|" + "---:|" * len(references) + "---:|---:|"]
     for (agent, task), recs in sorted(runs.items(), key=lambda kv: (kv[0][1], kv[0][0])):
-        if agent not in LEARNERS:
+        if agent not in learners:
             continue
         mean, low, high = _ci([r["metrics"]["J"] for r in recs], rng)
         ref = {a: np.mean([r["metrics"]["J"] for r in runs.get((a, task), [])]) if runs.get((a, task)) else None
-               for a in REFERENCES}
+               for a in references}
         ratio = {a: f"{mean / v:.2f}" if v else "n/a" for a, v in ref.items()}
         moves = np.mean([r["pretrain_steps_used"] + r["adapt_steps_used"] for r in recs])
         wall = np.mean([r["wall_s"] for r in recs])
+        cells = " | ".join(ratio[a] for a in references)
         lines.append(f"| {agent} | {task.split('/')[-1]} | {len(recs)} | {mean:,.0f} [{low:,.0f}, {high:,.0f}] | "
-                     f"{ratio['random']} | {ratio['greedy-max-aoi']} | {moves:,.0f} | {wall / 60:.0f} min |")
+                     f"{cells} | {moves:,.0f} | {wall / 60:.1f} min |")
     text = "\n".join(lines) + "\n"
     print(text)
     if args.out:

@@ -30,6 +30,7 @@ def main() -> None:
     ap.add_argument("--dim", type=int, default=128)
     ap.add_argument("--layers", type=int, default=3)
     ap.add_argument("--distance-bias", action="store_true", help="the network's nearest-neighbour prior (model.py)")
+    ap.add_argument("--imitate", type=int, default=0, help="teacher-forcing updates on the training maps' tours first")
     ap.add_argument("--starts", type=int, default=32)
     ap.add_argument("--maps", type=int, default=16)
     ap.add_argument("--lr", type=float, default=3e-4)
@@ -43,7 +44,8 @@ def main() -> None:
     import torch
 
     from uavbench.agents.router.model import RouterNet
-    from uavbench.agents.router.train import RouterTrainConfig, decode_sweep, train_router
+    from uavbench.agents.router.train import (RouterTrainConfig, decode_sweep, imitate_router, tour_teacher,
+                                              train_router)
     from uavbench.core.layout import compile_layout
     from uavbench.tasks.registry import make_task, n_tasks
     from uavbench.tasks.tsp import solve_tour
@@ -79,7 +81,15 @@ def main() -> None:
         print(f"update {update:5d}  sweep/tour {ratio:.4f}  moves {moves}  tour {tour_moves}", flush=True)
 
     score(0)
-    history = train_router(net, train_sets, c, config, seed=args.seed, check_sets=tests[:1], on_check=score)
+    imitation = None
+    offset = 0
+    if args.imitate:
+        imitation = imitate_router(net, train_sets, tour_teacher(c), c, updates=args.imitate, lr=args.lr,
+                                   eval_every=args.eval_every, seed=args.seed, check_sets=tests[:1],
+                                   on_check=score).as_dict()
+        offset = args.imitate
+    history = train_router(net, train_sets, c, config, seed=args.seed, check_sets=tests[:1],
+                           on_check=lambda u: score(offset + u))
     if args.save:
         from uavbench.agents.router.agent import RouterAgent
 
@@ -91,6 +101,7 @@ def main() -> None:
                          **history.as_dict()}
         print(f"saved {agent.save(args.save)}")
     record = dict(task=args.task, args=vars(args), tour_moves=tour_moves, points=points, history=history.as_dict(),
+                  imitation=imitation,
                   machine=platform.processor() or platform.machine(), torch=torch.__version__)
     if args.out:
         out = Path(args.out)
@@ -111,7 +122,11 @@ def _plot(record: dict, path: Path) -> None:
     ax.plot([p["update"] for p in pts], [p["ratio"] for p in pts], marker="o", label="router sweep / tour")
     ax.axhline(1.0, color="k", lw=0.8, ls="--", label="tour (OR-Tools)")
     ax.axhline(1.05, color="grey", lw=0.8, ls=":", label="+5 %")
-    ax.set_xlabel("POMO updates")
+    if record.get("imitation"):
+        ax.axvline(record["args"]["imitate"], color="grey", lw=0.8)
+        ax.set_xlabel("updates (imitation of the tour, then POMO)")
+    else:
+        ax.set_xlabel("POMO updates")
     ax.set_ylabel("sweep length / tour length")
     ax.set_title(f"router on {record['task']} test maps")
     ax.legend()

@@ -12,10 +12,11 @@ from hypothesis import given, settings, strategies as st  # noqa: E402
 from uavbench.agents import TourAgent, evaluate, make_agent  # noqa: E402
 from uavbench.agents.saved import load_saved_agent  # noqa: E402
 from uavbench.agents.checkpoint import CheckpointError  # noqa: E402
-from uavbench.agents.router.agent import RouterAgent  # noqa: E402
+from uavbench.agents.router.agent import RouterAgent, polish_sweep  # noqa: E402
 from uavbench.agents.router.model import RouterNet  # noqa: E402
 from uavbench.agents.router.sweeps import TrainingMaps, cell_coords, sweep_lengths, symmetries  # noqa: E402
-from uavbench.agents.router.train import RouterTrainConfig, decode_sweep, train_router  # noqa: E402
+from uavbench.agents.router.train import (RouterTrainConfig, decode_sweep, imitate_router, search_sweep,  # noqa: E402
+                                          train_router)
 from uavbench.core.grid import manhattan  # noqa: E402
 from uavbench.core.layout import compile_layout, random_positions  # noqa: E402
 from uavbench.core.params import SystemParams  # noqa: E402
@@ -76,6 +77,52 @@ def test_pomo_training_shortens_the_greedy_sweeps():
     assert hist.check_moves[-1] < 0.9 * before
 
 
+def test_the_distance_prior_alone_sweeps_a_row_and_a_ring_optimally():
+    # untrained, the prior dominates: from any start the nearest unvisited cell comes next
+    net = RouterNet(dim=16, heads=2, layers=1, distance_bias=True)
+    with torch.no_grad():
+        net.log_beta.fill_(np.log(1000.0))
+    row = np.array([2, 3, 4, 5, 6, 7])                          # one row of a 10 x 10 grid
+    assert decode_sweep(net, row, 10)[1] == 2 * (7 - 2)          # out and back
+    ring = np.array([0, 1, 2, 12, 22, 21, 20, 10])               # the border of a 3 x 3 block
+    assert decode_sweep(net, ring, 10)[1] == 8
+
+
+def test_active_search_keeps_a_permutation_never_lengthens_and_leaves_the_network():
+    rng = np.random.default_rng(2)
+    cells = np.sort(rng.choice(100, size=18, replace=False))
+    net = RouterNet(dim=16, heads=2, layers=1)
+    weights = {k: v.clone() for k, v in net.state_dict().items()}
+    greedy = decode_sweep(net, cells, 10, max_starts=6)[1]
+    order, moves = search_sweep(net, cells, 10, updates=5, max_starts=6, seed=0)
+    assert sorted(order.tolist()) == cells.tolist()
+    assert moves == int(manhattan(order, np.roll(order, -1), 10).sum()) <= greedy
+    assert all(torch.equal(weights[k], v) for k, v in net.state_dict().items())
+    assert search_sweep(net, cells, 10, updates=5, max_starts=6, seed=0)[1] == moves   # seeded
+
+
+def test_teacher_forcing_returns_the_teachers_log_probability_and_imitation_learns_it():
+    cells = np.array([0, 1, 2, 3, 13, 23, 22, 21, 20, 10])        # the border of a 4 x 3 block: 10 moves
+    ring = np.arange(10)                                          # indices: the border in order
+    net = RouterNet(dim=32, heads=4, layers=1)
+    xy = torch.as_tensor(cell_coords(cells, 10)).float().unsqueeze(0) / 9
+    forced = torch.as_tensor(ring).view(1, 1, 10)
+    tours, logp = net.rollout(xy, forced[..., 0], greedy=False, forced=forced)
+    assert torch.equal(tours, forced) and logp.item() < 0
+    with pytest.raises(ValueError, match="begin at their start"):
+        net.rollout(xy, torch.tensor([[3]]), greedy=False, forced=forced)
+    with pytest.raises(ValueError, match="teacher sweep"):
+        imitate_router(net, [cells], [np.array([0, 0, 1, 2, 3, 4, 5, 6, 7, 8])], 10, updates=1)
+    hist = imitate_router(net, [cells], [ring], 10, updates=40, lr=3e-3, eval_every=20, seed=0, check_sets=[cells])
+    assert hist.train_moves[-1] < hist.train_moves[0]             # the teacher's NLL per step falls
+    assert decode_sweep(net, cells, 10, augment=False)[1] == 10   # and greedy decoding flies the ring
+
+
+def test_polish_uncrosses_a_square_by_hand():
+    order, moves = polish_sweep(np.array([0, 11, 1, 10]), 10)   # corners of a 2 x 2 block, crossed
+    assert moves == 4 and sorted(order.tolist()) == [0, 1, 10, 11]
+
+
 def test_router_flying_the_tours_cycle_gets_the_tours_J_exactly(monkeypatch):
     params = SystemParams(horizon_s=900.0)
     pos = random_positions(25, params, np.random.default_rng(3))
@@ -110,7 +157,8 @@ def test_pretrain_save_load_keeps_the_sweep(tmp_path):
     agent = make_agent("router", tier="smoke", seed=1)
     tasks = [make_task("uavbench/paper-v0", "train", i) for i in range(2)]
     hist = agent.pretrain(tasks)
-    assert hist["simulator_steps"] == 0 and hist["training_maps"] == 4 and len(hist["check_moves"]) == 2
+    assert hist["simulator_steps"] == 0 and hist["training_maps"] == 4 and len(hist["check_moves"]) == 1
+    assert hist["imitation"]["updates"] == [2] and hist["imitation"]["teacher_s"] > 0   # 2 imitation updates
     occ = compile_layout(tasks[0].after, tasks[0].params).occupied_cells
     agent.save(tmp_path / "ck")
     back = load_saved_agent(tmp_path / "ck")
@@ -121,7 +169,8 @@ def test_pretrain_save_load_keeps_the_sweep(tmp_path):
         load_saved_agent(tmp_path / "ck")
 
 
-@pytest.mark.parametrize("bad", [dict(dim=0), dict(updates=-1), dict(lr=0.0), dict(starts=True)])
+@pytest.mark.parametrize("bad", [dict(dim=0), dict(updates=-1), dict(lr=0.0), dict(starts=True), dict(search_updates=-1),
+                                 dict(polish="yes"), dict(distance_bias=1), dict(search_lr=-1.0)])
 def test_bad_configs_are_clear_errors(bad):
     with pytest.raises(ValueError, match=next(iter(bad))):
         RouterAgent(**bad)

@@ -31,8 +31,8 @@ __all__ = ["RouterAgent"]
 FORMAT = "uavbench-router"
 _META = "router.json"
 _NET_KEYS = ("dim", "heads", "layers", "distance_bias")
-_TRAIN_KEYS = ("updates", "maps_per_update", "starts", "lr", "jitter", "eval_every")
-_PLAN_KEYS = ("search_updates", "search_starts", "polish")
+_TRAIN_KEYS = ("updates", "maps_per_update", "starts", "lr", "jitter", "eval_every", "imitation_updates")
+_PLAN_KEYS = ("search_updates", "search_starts", "search_lr", "polish")
 
 
 def _occupied(positions: NDArray[np.float64], params: SystemParams) -> NDArray[np.int64]:
@@ -55,9 +55,12 @@ class RouterAgent(TourAgent):
 
     Args:
       dim, heads, layers: the network (model.py).
-      updates, maps_per_update, starts, lr, jitter, eval_every: the training (train.RouterTrainConfig).
+      imitation_updates: teacher-forcing updates on the OR-Tools tour of every training map first
+        (train.imitate_router; 0: none), labelled † as an imitation start.
+      updates, maps_per_update, starts, lr, jitter, eval_every: the POMO training (train.RouterTrainConfig).
       search_updates: active search at planning (train.search_sweep): POMO steps on a copy of the
-        network on the map itself, from `search_starts` start cells per image (0: greedy decoding only).
+        network on the map itself, from `search_starts` start cells per image, Adam at `search_lr`
+        (0 updates: greedy decoding only).
       polish: end with 2-opt / Or-opt to a local optimum (tsp.local_search), a classical step that
         is not learned: the `router-polish` spec, labelled as a hybrid on the leaderboard.
       threads: torch's threads while training and decoding.
@@ -69,26 +72,30 @@ class RouterAgent(TourAgent):
     training_note = "trained on the training maps' sweep lengths (POMO, no simulator steps); flies its sweep as the tour does"
 
     def __init__(self, *, dim: int = 64, heads: int = 8, layers: int = 2, distance_bias: bool = True,
-                 updates: int = 200,
+                 imitation_updates: int = 400, updates: int = 0,
                  maps_per_update: int = 16, starts: int = 32, lr: float = 3e-4, jitter: float = 0.1,
-                 eval_every: int = 50, search_updates: int = 30, search_starts: int = 16, polish: bool = False,
+                 eval_every: int = 50, search_updates: int = 0, search_starts: int = 16, search_lr: float = 1e-3,
+                 polish: bool = False,
                  threads: int = 1, seed: int = 0) -> None:
         super().__init__()
         for label, value in (("dim", dim), ("heads", heads), ("layers", layers), ("updates", updates),
+                             ("imitation_updates", imitation_updates),
                              ("maps_per_update", maps_per_update), ("starts", starts), ("eval_every", eval_every),
                              ("threads", threads), ("search_updates", search_updates), ("search_starts", search_starts)):
             if isinstance(value, bool) or not isinstance(value, int) or value < (0 if label.endswith("updates") else 1):
                 raise ValueError(f"{label} must be a positive int, got {value!r}")
-        if not (isinstance(lr, (int, float)) and lr > 0):
-            raise ValueError(f"lr must be a positive number, got {lr!r}")
+        for label, value in (("lr", lr), ("search_lr", search_lr)):
+            if isinstance(value, bool) or not (isinstance(value, (int, float)) and value > 0):
+                raise ValueError(f"{label} must be a positive number, got {value!r}")
         if not isinstance(distance_bias, bool):
             raise ValueError(f"distance_bias must be true or false, got {distance_bias!r}")
         self.net_config = dict(dim=dim, heads=heads, layers=layers, distance_bias=distance_bias)
         self.train_config = dict(updates=updates, maps_per_update=maps_per_update, starts=starts, lr=float(lr),
-                                 jitter=float(jitter), eval_every=eval_every)
+                                 jitter=float(jitter), eval_every=eval_every, imitation_updates=imitation_updates)
         if not isinstance(polish, bool):
             raise ValueError(f"polish must be true or false, got {polish!r}")
-        self.plan_config = dict(search_updates=search_updates, search_starts=search_starts, polish=polish)
+        self.plan_config = dict(search_updates=search_updates, search_starts=search_starts,
+                                search_lr=float(search_lr), polish=polish)
         self.threads, self.seed = threads, int(seed)
         self.history: dict[str, Any] = {}
         self._net = None
@@ -117,7 +124,7 @@ class RouterAgent(TourAgent):
                  budget_steps: int = 0, progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
         """Train the network on the occupied cells of every training layout (before and after); no env step."""
         from ..training.threads import torch_threads
-        from .train import RouterTrainConfig, train_router
+        from .train import RouterTrainConfig, imitate_router, tour_teacher, train_router
 
         tasks = list(train_tasks)
         if not tasks:
@@ -128,11 +135,22 @@ class RouterAgent(TourAgent):
         c = sizes.pop()
         cell_sets = [_occupied(pos, t.params) for t in tasks for pos in (t.before, t.after)]
         checks = cell_sets[1::2][:4]
+        config = dict(self.train_config)
+        imitation_updates = config.pop("imitation_updates")
+        imitation: dict[str, Any] = {}
         with torch_threads(self.threads):
-            hist = train_router(self.net, cell_sets, c, RouterTrainConfig(**self.train_config), seed=self.seed,
-                                check_sets=checks, on_update=progress)
+            if imitation_updates:
+                total = imitation_updates + config["updates"]
+                imitation = imitate_router(self.net, cell_sets, tour_teacher(c), c, updates=imitation_updates,
+                                           lr=config["lr"], eval_every=config["eval_every"], seed=self.seed,
+                                           check_sets=checks,
+                                           on_update=(lambda u, _: progress(u, total)) if progress else None).as_dict()
+            hist = train_router(self.net, cell_sets, c, RouterTrainConfig(**config), seed=self.seed, check_sets=checks,
+                                on_update=(lambda u, n: progress(imitation_updates + u, imitation_updates + n))
+                                if progress else None)
         self.history = {"cells_per_side": c, "training_maps": len(cell_sets), "simulator_steps": 0,
-                        "check_maps": "the first 4 training tasks' post-disaster maps", **hist.as_dict()}
+                        "check_maps": "the first 4 training tasks' post-disaster maps", **hist.as_dict(),
+                        "imitation": imitation}
         self._sweeps.clear()
         return self.history
 
@@ -148,7 +166,7 @@ class RouterAgent(TourAgent):
             plan = self.plan_config
             with torch_threads(self.threads):
                 order, moves = search_sweep(self.net, cells, cells_per_side, updates=plan["search_updates"],
-                                            max_starts=plan["search_starts"], seed=self.seed)
+                                            max_starts=plan["search_starts"], lr=plan["search_lr"], seed=self.seed)
             if plan["polish"]:
                 order, moves = polish_sweep(order, cells_per_side)
             self._sweeps[key] = (order, moves)

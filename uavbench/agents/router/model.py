@@ -75,13 +75,18 @@ class RouterNet(nn.Module):
         return x.view(b, n, self.heads, self.dim // self.heads).transpose(1, 2)   # (B, H, n, d)
 
     def rollout(self, coords: torch.Tensor, starts: torch.Tensor, *, greedy: bool,
-                generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+                generator: torch.Generator | None = None,
+                forced: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """Decode one sweep per (instance, start): (B, P) start indices -> tours (B, P, G), log-probs (B, P).
 
-        `greedy`: the most likely cell at every step, else a sample (from `generator`).
+        `greedy`: the most likely cell at every step, else a sample (from `generator`). `forced`
+        (B, P, G), sweeps starting at `starts`: follow them instead (teacher forcing) and return
+        their log-probabilities, for imitation.
         """
         b, g, _ = coords.shape
         p = starts.shape[1]
+        if forced is not None and not torch.equal(forced[..., 0], starts):
+            raise ValueError("forced sweeps must begin at their start cells")
         emb = self.encode(coords)
         glimpse_k, glimpse_v, logit_k = self.project_nodes(emb).chunk(3, dim=-1)
         gk, gv = self._heads(glimpse_k), self._heads(glimpse_v)                         # (B, H, G, d)
@@ -96,7 +101,7 @@ class RouterNet(nn.Module):
         scale = 1.0 / math.sqrt(self.dim // self.heads)
         if self.distance_bias:
             dist = (coords.unsqueeze(2) - coords.unsqueeze(1)).abs().sum(-1) * self.log_beta.exp()   # (B, G, G)
-        for _ in range(g - 1):
+        for step in range(1, g):
             query = graph + first + self.project_last(emb[rows, last])                   # (B, P, dim)
             q = self._heads(query)                                                       # (B, H, P, d)
             compat = torch.matmul(q, gk.transpose(-1, -2)) * scale                       # (B, H, P, G)
@@ -109,7 +114,9 @@ class RouterNet(nn.Module):
                 logits = logits - dist[rows, last]
             logits = logits.masked_fill(visited, float("-inf"))
             log_probs = torch.log_softmax(logits, dim=-1)
-            if greedy:
+            if forced is not None:
+                nxt = forced[..., step]
+            elif greedy:
                 nxt = log_probs.argmax(dim=-1)
             else:
                 nxt = torch.multinomial(log_probs.exp().view(b * p, g), 1, generator=generator).view(b, p)
