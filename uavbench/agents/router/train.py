@@ -23,7 +23,8 @@ from numpy.typing import NDArray
 from .model import RouterNet
 from .sweeps import TrainingMaps, cell_coords, sweep_lengths, symmetries
 
-__all__ = ["RouterTrainConfig", "train_router", "teacher_sweeps", "tour_teacher", "imitate_router", "decode_sweep", "search_sweep"]
+__all__ = ["RouterTrainConfig", "train_router", "teacher_sweeps", "tour_teacher", "imitate_router", "decode_sweep",
+           "search_sweep"]
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,21 @@ class TrainHistory:
         if self.teacher_s:
             out["teacher_s"] = self.teacher_s
         return out
+
+
+def _curve_point(history: TrainHistory, update: int, t0: float, net: RouterNet, checks: list[NDArray[np.int64]],
+                 cells_per_side: int, recent: list[float], on_check: Callable[[int], None] | None) -> float:
+    """Append one point of the learning curve; returns the clock origin moved past `on_check`'s time."""
+    history.updates.append(update)
+    history.wall_s.append(round(time.perf_counter() - t0, 2))
+    history.check_moves.append(float(np.mean([decode_sweep(net, cs, cells_per_side, augment=False)[1]
+                                              for cs in checks])))
+    history.train_moves.append(float(np.mean(recent)))
+    if on_check is not None:
+        paused = time.perf_counter()
+        on_check(update)
+        t0 += time.perf_counter() - paused
+    return t0
 
 
 def _starts(n_maps: int, g: int, p: int, gen: torch.Generator) -> torch.Tensor:
@@ -99,16 +115,8 @@ def train_router(net: RouterNet, cell_sets: list[NDArray[np.int64]], cells_per_s
         opt.step()
         recent.append(float(lengths.mean()))
         if update % config.eval_every == 0 or update == config.updates:
-            history.updates.append(update)
-            history.wall_s.append(round(time.perf_counter() - t0, 2))
-            history.check_moves.append(float(np.mean([decode_sweep(net, s, cells_per_side, augment=False)[1]
-                                                      for s in checks])))
-            history.train_moves.append(float(np.mean(recent)))
+            t0 = _curve_point(history, update, t0, net, checks, cells_per_side, recent, on_check)
             recent = []
-            if on_check is not None:
-                paused = time.perf_counter()
-                on_check(update)
-                t0 += time.perf_counter() - paused
         if on_update is not None:
             on_update(update, config.updates)
     return history
@@ -197,16 +205,8 @@ def imitate_router(net: RouterNet, cell_sets: list[NDArray[np.int64]],
         schedule.step()
         recent.append(float(loss.detach()))
         if update % eval_every == 0 or update == updates:
-            history.updates.append(update)
-            history.wall_s.append(round(time.perf_counter() - t0, 2))
-            history.check_moves.append(float(np.mean([decode_sweep(net, cs, cells_per_side, augment=False)[1]
-                                                      for cs in checks])))
-            history.train_moves.append(float(np.mean(recent)))
+            t0 = _curve_point(history, update, t0, net, checks, cells_per_side, recent, on_check)
             recent = []
-            if on_check is not None:
-                paused = time.perf_counter()
-                on_check(update)
-                t0 += time.perf_counter() - paused
         if on_update is not None:
             on_update(update, updates)
     history.teacher_s = round(history.teacher_s, 1)
