@@ -69,12 +69,13 @@ def test_decoded_sweep_is_a_permutation_and_its_length_is_its_moves():
 def test_pomo_training_shortens_the_greedy_sweeps():
     rng = np.random.default_rng(0)
     sets = [rng.choice(64, size=12, replace=False) for _ in range(8)]
+    torch.manual_seed(0)                                # the initial weights (the test order must not matter)
     net = RouterNet(dim=32, heads=4, layers=1)
-    before = np.mean([decode_sweep(net, s, 8, augment=False)[1] for s in sets[:4]])
+    before = np.mean([decode_sweep(net, s, 8, augment=False)[1] for s in sets[:4]])   # 52 moves untrained
     hist = train_router(net, sets, 8, RouterTrainConfig(updates=60, maps_per_update=8, starts=12, lr=1e-3,
                                                        eval_every=30), seed=0, check_sets=sets[:4])
     assert hist.updates == [30, 60] and len(hist.check_moves) == 2
-    assert hist.check_moves[-1] < 0.9 * before
+    assert hist.check_moves[-1] < 0.8 * before and hist.check_moves[-1] <= 33
 
 
 def test_the_distance_prior_alone_sweeps_a_row_and_a_ring_optimally():

@@ -69,7 +69,8 @@ class RouterAgent(TourAgent):
 
     name = "router"
     privileged = False
-    training_note = "trained on the training maps' sweep lengths (POMO, no simulator steps); flies its sweep as the tour does"
+    training_note = ("imitation start: teacher forcing on OR-Tools tours of the training maps, no simulator steps; "
+                     "a nearest-neighbour prior in its logits (docs/router.md)")
 
     def __init__(self, *, dim: int = 64, heads: int = 8, layers: int = 2, distance_bias: bool = True,
                  imitation_updates: int = 400, updates: int = 0,
