@@ -3,11 +3,12 @@
     python -m benchmarks.experiments.library_learners_table --store leaderboards --tier standard \\
         --out benchmarks/results/library_learners_standard.md          # issue 22: the library learners
     python -m benchmarks.experiments.library_learners_table --store leaderboards --tier standard \\
-        --agents router cellpick cellpick-fleet --references tour --title "The learned router" \\
+        --agents router cellpick cellpick-fleet --references tour greedy-max-aoi --title "The learned router" \\
+        --tasks uavbench/paper-v0 uavbench/fleet-k1-v0 uavbench/fleet-k2-v0 uavbench/fleet-k4-v0 \\
         --out benchmarks/results/router_standard.md                    # issue 25: the router
 
 Read from the harness's records only (ok runs; mean over test tasks x seeds, a 95 % bootstrap CI over
-runs); random and greedy-max-aoi are taken from the same store, variant and tier. `moves` is the
+runs); the references are taken from the same store, variant and tier. `moves` is the
 pre-training plus adaptation moves one run used (its share of pre-training counted whole), `wall` the
 mean wall time of one run (its pre-training included, on whatever machine ran it).
 """
@@ -42,6 +43,7 @@ def main() -> None:
     ap.add_argument("--agents", nargs="+", default=list(LEARNERS), help="the rows' agents")
     ap.add_argument("--references", nargs="+", default=list(REFERENCES), help="the agents J is divided by")
     ap.add_argument("--title", default="Library learners on cell actions")
+    ap.add_argument("--tasks", nargs="+", default=None, help="only these variants (default: every one with a row)")
     args = ap.parse_args()
     learners, references = tuple(args.agents), tuple(args.references)
     if Path(args.store).is_dir():  # a leaderboard folder: its committed records
@@ -61,7 +63,7 @@ def main() -> None:
              f"| agent | variant | runs | J [95 % CI] | {' | '.join('x ' + a for a in references)} | moves per run "
              "| wall per run |", "|---|---|---:|---|" + "---:|" * len(references) + "---:|---:|"]
     for (agent, task), recs in sorted(runs.items(), key=lambda kv: (kv[0][1], kv[0][0])):
-        if agent not in learners:
+        if agent not in learners or (args.tasks and task not in args.tasks):
             continue
         mean, low, high = _ci([r["metrics"]["J"] for r in recs], rng)
         ref = {a: np.mean([r["metrics"]["J"] for r in runs.get((a, task), [])]) if runs.get((a, task)) else None

@@ -28,8 +28,9 @@ import numpy as np
 from uavbench.bench.results.stats import poi_interval, stratified_bootstrap
 from uavbench.bench.results.store import Store
 
-LEARNED = ("cellpick", "mldrl-cell", "cellpick-rl", "ppo-mlp", "mldrl", "tlppo", "tla2c", "tldqn", "tlppo-shared",
-           "ppo", "a2c", "dqn", "ppo-shared", "cellpick-fleet", "sb3-maskppo", "benchmarl-mappo", "benchmarl-ippo")
+LEARNED = ("router", "cellpick", "mldrl-cell", "cellpick-rl", "ppo-mlp", "mldrl", "tlppo", "tla2c", "tldqn",
+           "tlppo-shared", "ppo", "a2c", "dqn", "ppo-shared", "cellpick-fleet", "sb3-maskppo", "benchmarl-mappo",
+           "benchmarl-ippo")
 #: The meta-learners, each compared with every other learned agent (the paper's claim: MLDRL is best).
 META_LEARNERS = ("mldrl", "mldrl-cell")
 NON_LEARNING = ("tour", "greedy-max-aoi", "random", "tour-stale", "greedy-belief", "tour-replan")

@@ -1,8 +1,9 @@
-"""`router`: a learned sweep (attention encoder-decoder, POMO), patrolled like the tour; any fleet size.
+"""`router`: a learned sweep (attention encoder-decoder), patrolled like the tour; any fleet size.
 
-What is learned: the order of the sweep. `pretrain` trains the network (model.py) by POMO (train.py)
-on maps drawn from the training tasks' layouts (before and after their disasters, under the grid's
-symmetries: sweeps.py). At `reset` the network decodes a closed sweep of the occupied cells of the
+What is learned: the order of the sweep. `pretrain` trains the network (model.py) on the training
+tasks' layouts (before and after their disasters, under the grid's symmetries: sweeps.py): by
+imitation of OR-Tools tours of those maps (train.imitate_router, the standard preset), then by
+POMO (train.train_router, off in the presets: docs/router.md says why). At `reset` the network decodes a closed sweep of the occupied cells of the
 map the agent is given (`context.knowledge`: the true map under v0, the deployment map under the
 v1 "discover" model, never replanned), greedily from every start cell on the map's eight symmetric
 images, and keeps the shortest. Then the UAVs patrol it as the `tour` reference patrols its cycle:

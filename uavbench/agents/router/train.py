@@ -1,11 +1,13 @@
-"""POMO training of the router and its inference: multi-start decoding over the eight grid symmetries.
+"""Training the router and decoding its sweeps: imitation, POMO, multi-start decoding, active search.
 
-Training (Kwon et al. 2020): per map, P sweeps are sampled from P distinct start cells; each
-sweep's advantage is the mean length of the map's P sweeps minus its own (a shared baseline, no
-critic), and REINFORCE raises the log-probability of the sweeps shorter than their siblings'.
-Inference: greedy decoding from every start cell on each of the eight symmetric images of the
-map, the shortest sweep kept. Both read only the map's occupied cells (the map the agent is given),
-never the simulator: a sweep's length is the move count of its legs, which is how long the
+Imitation (`imitate_router`): teacher forcing on OR-Tools tours of the training maps, on their
+eight symmetric images and many rotations of each tour. POMO (`train_router`, Kwon et al. 2020):
+per map, P sweeps are sampled from P distinct start cells; each sweep's advantage is the mean
+length of the map's P sweeps minus its own (a shared baseline, no critic), and REINFORCE raises
+the log-probability of the sweeps shorter than their siblings'. Inference (`decode_sweep`): greedy
+decoding from every start cell on each of the eight symmetric images of the map, the shortest
+sweep kept; `search_sweep` adds an active search on the map. All read only the maps' occupied
+cells, never the simulator: a sweep's length is the move count of its legs, which is how long the
 simulator takes to fly it (tests/agents/test_router.py checks it against a flown lap).
 """
 
