@@ -42,17 +42,17 @@ def _occupied(positions: NDArray[np.float64], params: SystemParams) -> NDArray[n
 
 def polish_sweep(order: NDArray[np.int64], cells_per_side: int) -> tuple[NDArray[np.int64], int]:
     """`order` improved by 2-opt and Or-opt moves until none shortens it (tsp.local_search): (order, moves)."""
+    from ...core.grid import distance_matrix
     from ...tasks.tsp import local_search, tour_length
 
     order = np.asarray(order, dtype=np.int64)
-    xy = np.stack([order % cells_per_side, order // cells_per_side], axis=1)
-    dist = np.abs(xy[:, None, :] - xy[None, :, :]).sum(axis=-1)
+    dist = distance_matrix(order, cells_per_side)
     best = local_search(dist, np.arange(order.size))
     return order[best], int(tour_length(dist, best))
 
 
 class RouterAgent(TourAgent):
-    """A POMO-trained attention router plans the sweep; the UAVs patrol it (module doc).
+    """An attention router, trained by imitation of OR-Tools tours, plans the sweep; the UAVs patrol it (module doc).
 
     Args:
       dim, heads, layers: the network (model.py).
@@ -63,7 +63,7 @@ class RouterAgent(TourAgent):
         network on the map itself, from `search_starts` start cells per image, Adam at `search_lr`
         (0 updates: greedy decoding only).
       polish: end with 2-opt / Or-opt to a local optimum (tsp.local_search), a classical step that
-        is not learned: the `router-polish` spec, labelled as a hybrid on the leaderboard.
+        is not learned (a hybrid; no spec or leaderboard row uses it: docs/router.md).
       threads: torch's threads while training and decoding.
       seed: seeds the network's initial weights and the training maps.
     """
