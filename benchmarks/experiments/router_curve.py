@@ -93,12 +93,13 @@ def main() -> None:
     if args.save:
         from uavbench.agents.router.agent import RouterAgent
 
-        agent = RouterAgent(dim=args.dim, layers=args.layers, distance_bias=args.distance_bias, updates=args.updates, maps_per_update=args.maps,
+        agent = RouterAgent(dim=args.dim, layers=args.layers, distance_bias=args.distance_bias,
+                            imitation_updates=args.imitate, updates=args.updates, maps_per_update=args.maps,
                             starts=args.starts, lr=args.lr, eval_every=args.eval_every, threads=args.threads,
                             seed=args.seed)
-        agent._net = net
+        agent.net.load_state_dict(net.state_dict())
         agent.history = {"cells_per_side": c, "training_maps": len(train_sets), "simulator_steps": 0,
-                         **history.as_dict()}
+                         **history.as_dict(), "imitation": imitation or {}}
         print(f"saved {agent.save(args.save)}")
     record = dict(task=args.task, args=vars(args), tour_moves=tour_moves, points=points, history=history.as_dict(),
                   imitation=imitation,
