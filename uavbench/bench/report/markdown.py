@@ -7,6 +7,7 @@ from typing import Mapping, Sequence
 
 from ..results.stats import Interval
 from .board import PRIVILEGED_LABEL, AgentRow, Board, distinct_values, plural, stratum
+from .currency import stale_by_agent
 from .sources import SUBMISSIONS_DIR
 
 __all__ = ["reproduce_command", "section_title", "render_markdown", "HEADER", "SHORT_HEADER"]
@@ -149,6 +150,12 @@ def render_markdown(family: str, boards: Sequence[Board], plots: Mapping[str, Se
         ]
         if len(distinct_values(recs, "manifest_hash")) > 1:
             out.append("- **warning**: the runs of this section used different test manifests")
+        stale = stale_by_agent(recs)
+        if stale:
+            out.append("- **not made by the current code** (older agent code or configuration, or a dirty checkout; "
+                       "`uavbench recheck` calls them \"code changed\"; docs/protocol.md, Recomputing every "
+                       "leaderboard): " + ", ".join(f"{agent} {n} of {total} runs"
+                                                   for agent, (n, total) in stale.items()))
         out.append("")
         failed = [(row.label, reason) for row in board.rows for reason in row.failure_reasons]
         if failed:
