@@ -14,7 +14,8 @@ tasks as well as over seeds (the leaderboard's own CIs stratify by test task, so
 per task they have zero width). Then MLDRL against every other learned agent, paired by variant:
 P(MLDRL's J is lower) with its CI (rliable's probability of improvement), and the differences
 of the gains, AUCs and J with bootstrap CIs.
-Nothing here scores anything: every number is computed from the records `uavbench run` wrote.
+Nothing here scores anything: every number is computed from the records `uavbench run` wrote; the
+agents with runs the current code does not make are named under the table.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uavbench.bench.report.currency import stale_by_agent
 from uavbench.bench.results.stats import poi_interval, stratified_bootstrap
 from uavbench.bench.results.store import Store
 
@@ -110,6 +112,11 @@ def main() -> None:
             groups = [strata[a][m][k] for k in keys if strata[a][m].get(k)]
             cells.append(_fmt(stratified_bootstrap(groups, "mean")) if groups else "-")
         lines.append(f"| {a} | {runs[a]} | " + " | ".join(cells) + " |")
+    stale = stale_by_agent([r.to_dict() for r in records if r.agent in agents])
+    if stale:
+        lines += ["", "Not made by the current code (older agent code or configuration, or a dirty checkout: "
+                  "`uavbench recheck` calls them \"code changed\"): "
+                  + ", ".join(f"{a} {n} of {total} runs" for a, (n, total) in stale.items()) + "."]
     lines += ["", "Each learned agent against the paper's greedy heuristic, paired by variant (P: probability that "
               "a run of the agent has a lower J than a run of greedy-max-aoi on the same variant):", "",
               "| agent | P(J lower than greedy's) | J - greedy's J |", "|---|---:|---:|"]
