@@ -62,7 +62,7 @@ def _variants(prefix: str, names: Iterable[str], v0: Sequence[str], v1: Sequence
 
 #: family -> variant -> agents, in the order they are run (the longest first, so that two workers end together).
 PLAN: dict[str, dict[str, tuple[str, ...]]] = {
-    "paper": {"uavbench/paper-v0": _PAPER_V0 + _PAPER_V0_LATER, "uavbench/paper-v1": _V1},
+    "paper": {"uavbench/paper-v0": _PAPER_V0 + _PAPER_V0_LATER, "uavbench/paper-v1": _V1 + ("mldrl-cell", "ppo")},
     "disaster": _variants("disaster", ("mild", "moderate", "severe"), _V0, _V1),
     "grid": _variants("grid", ("10x10", "20x20", "30x30"), _V0, _V1),
     "density": _variants("density", ("n40", "n80", "n120", "n160", "n200"), _V0, _V1),
@@ -176,12 +176,14 @@ def _not_applicable(agent: str, task_id: str) -> bool:
     return spec.max_uavs is not None and task_spec(task_id).n_uavs > spec.max_uavs
 
 
-def plan_hours(family: str, minutes: dict[str, dict[str, float]]) -> tuple[float, list[str]]:
-    """Estimated hours of 2 cores (two workers) of `family`'s plan, and the agents with no timing to go by."""
+def plan_hours(family: str, minutes: dict[str, dict[str, float]],
+               skip: frozenset[tuple[str, str]] = frozenset()) -> tuple[float, list[str]]:
+    """Estimated hours of 2 cores (two workers) of `family`'s plan, less the (agent, variant) pairs in `skip`, and
+    the agents with no timing to go by."""
     total, unknown = 0.0, set()
     for task_id, agents in PLAN[family].items():
         for agent in agents:
-            if _not_applicable(agent, task_id):
+            if _not_applicable(agent, task_id) or (agent, task_id) in skip:
                 continue
             known = minutes.get(agent, {})
             m = known.get(family, known.get("*"))
@@ -207,11 +209,14 @@ def _render(family: str, store: Path, into: Path) -> None:
 
 def _cmd_plan(args: argparse.Namespace) -> None:
     minutes = job_minutes()
-    print(f"| family | variants | agent runs | est. hours of 2 cores | agents without a timing |\n|---|---:|---:|---:|---|")
+    print("| family | variants | agent runs | est. hours of 2 cores | of them left | agents without a timing |\n"
+          "|---|---:|---:|---:|---:|---|")
     for family in args.family or PLAN:
         hours, unknown = plan_hours(family, minutes)
+        done = frozenset((c.agent, c.task_id) for c in coverage(family)[0] if c.full)
+        left, _ = plan_hours(family, minutes, done)
         runs = sum(15 * len(a) for a in PLAN[family].values())
-        print(f"| {family} | {len(PLAN[family])} | {runs} | {hours:.1f} | {', '.join(unknown) or '-'} |")
+        print(f"| {family} | {len(PLAN[family])} | {runs} | {hours:.1f} | {left:.1f} | {', '.join(unknown) or '-'} |")
     if args.detail:
         for family in args.family or PLAN:
             for task_id, agents in PLAN[family].items():
