@@ -188,7 +188,7 @@ class UavbenchTask(Task):
 
 # ---------------------------------------------------------------------------- experiments
 def _experiment_config(*, max_frames: int, frames_per_batch: int, n_envs: int, minibatch_size: int,
-                       minibatch_iters: int, lr: float, folder: str | None) -> ExperimentConfig:
+                       minibatch_iters: int, lr: float, folder: str, log: bool) -> ExperimentConfig:
     config = ExperimentConfig.get_from_yaml()
     config.max_n_frames = max_frames
     config.on_policy_collected_frames_per_batch = frames_per_batch
@@ -198,7 +198,7 @@ def _experiment_config(*, max_frames: int, frames_per_batch: int, n_envs: int, m
     config.lr = lr
     config.evaluation = False  # evaluate through uavbench.agents.evaluate instead
     config.render = False
-    config.loggers = ["csv"] if folder is not None else []
+    config.loggers = ["csv"] if log else []
     config.create_json = False
     config.checkpoint_at_end = False
     config.checkpoint_interval = 0
@@ -240,12 +240,14 @@ def make_experiment(algorithm: str = "mappo", task: UavbenchTask | UavbenchTaskC
         model_config = CellPointerConfig(**dict(model_kwargs or {}))
     else:
         raise ValueError(f"unknown model {model!r}; known: 'mlp', 'cell_pointer'")
-    if folder is not None:
+    log = folder is not None  # a temporary folder gets no logger: one that wrote late would outlive its removal
+    if log:
         Path(folder).mkdir(parents=True, exist_ok=True)
     else:
         folder = tempfile.mkdtemp(prefix="uavbench-benchmarl-")
     config = _experiment_config(max_frames=max_frames, frames_per_batch=frames_per_batch, n_envs=n_envs,
-                                minibatch_size=minibatch_size, minibatch_iters=minibatch_iters, lr=lr, folder=folder)
+                                minibatch_size=minibatch_size, minibatch_iters=minibatch_iters, lr=lr, folder=folder,
+                                log=log)
     if gamma is not None:
         config.gamma = float(gamma)
     return Experiment(task=task_class, algorithm_config=algorithm_config, model_config=model_config, seed=seed,
@@ -358,8 +360,7 @@ def load_policy(folder: str | Path, *, deterministic: bool = True) -> TorchRLPol
     task = UavbenchTask[meta["task"]["name"]].get_task(copy.deepcopy(meta["task"]["config"]))
     with tempfile.TemporaryDirectory(prefix="uavbench-benchmarl-load-") as tmp:
         config = _experiment_config(max_frames=1, frames_per_batch=1, n_envs=1, minibatch_size=1, minibatch_iters=1,
-                                    lr=1e-4, folder=None)
-        config.save_folder = tmp
+                                    lr=1e-4, folder=tmp, log=False)
         config.share_policy_params = bool(meta["share_policy_params"])
         experiment = Experiment(task=task, algorithm_config=algorithm_config, model_config=model_config,
                                 critic_model_config=critic_config, seed=int(meta["seed"]), config=config)
